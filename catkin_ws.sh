@@ -1,0 +1,178 @@
+#!/usr/bin/env bash
+# The workspace's one entry point.
+#
+#   ./catkin_ws.sh setup        install what a fresh Debian (bookworm or trixie) lacks: Debian's ROS 1
+#                               packages (as root), the venv at .venv and the pinned PyPI packages
+#   ./catkin_ws.sh build        catkin_make with the venv's python
+#   ./catkin_ws.sh test [ARGS]  setup + build when needed, ruff, the whole pytest suite (ARGS go to pytest)
+#   ./catkin_ws.sh demo [ARGS]  the scripted, headless end-to-end demonstration (see README)
+#   ./catkin_ws.sh launch NAME [ARGS]   roslaunch launch/NAME.launch with the workspace sourced
+#   ./catkin_ws.sh shell        an interactive shell with the workspace sourced
+#   ./catkin_ws.sh run CMD...   run one command with the workspace sourced
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+VENV="$ROOT/.venv"
+SYSTEM_PYTHON=/usr/bin/python3
+
+# Debian's own ROS 1 packages (never packages.ros.org) and the tools the tests and nodes use.
+APT_PACKAGES=(
+  ros-core catkin python3-catkin-pkg python3-catkin ros-message-generation ros-message-runtime
+  python3-rospy python3-rosbag python3-roslaunch python3-rostopic python3-rosnode python3-rostest
+  python3-rosmaster python3-rosparam python3-rosservice python3-rosmsg rosout rosbash
+  libstd-msgs-dev libgeometry-msgs-dev libsensor-msgs-dev ros-std-msgs ros-geometry-msgs ros-sensor-msgs
+  python3-std-msgs python3-std-srvs python3-geometry-msgs python3-sensor-msgs
+  python3-visualization-msgs python3-diagnostic-msgs python3-rosgraph-msgs
+  python3-tf2-ros python3-tf2-msgs ros-robot-state-publisher rviz ros-camera-calibration
+  python3-venv python3-dev cmake make g++ xvfb
+)
+
+log() { printf '[catkin_ws] %s\n' "$*" >&2; }
+
+as_root() {
+  if [ "$(id -u)" -eq 0 ]; then "$@"
+  elif command -v sudo >/dev/null 2>&1; then sudo "$@"
+  else log "need root to run: $*"; exit 1
+  fi
+}
+
+missing_apt_packages() {
+  local pkg
+  for pkg in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}\n' "$pkg" 2>/dev/null | grep -q '^install ok installed$' \
+      || printf '%s\n' "$pkg"
+  done
+}
+
+requirements_stamp() {
+  # Changes when the pins or the interpreter change, so pip only runs when there is work.
+  { cat "$ROOT/requirements.txt"; "$SYSTEM_PYTHON" -VV; } | sha256sum | cut -d' ' -f1
+}
+
+cmd_setup() {
+  local missing
+  missing="$(missing_apt_packages)"
+  if [ -n "$missing" ]; then
+    log "installing Debian packages: $(echo "$missing" | tr '\n' ' ')"
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get update -q
+    # shellcheck disable=SC2086
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $missing
+  fi
+
+  if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c 'import rospy' 2>/dev/null; then
+    log "creating $VENV from $SYSTEM_PYTHON (with system site packages, for rospy)"
+    rm -rf "$VENV"
+    "$SYSTEM_PYTHON" -m venv --system-site-packages "$VENV"
+  fi
+
+  local stamp="$VENV/.requirements.sha256" want
+  want="$(requirements_stamp)"
+  if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+    log "pip install -r requirements.txt (pybullet builds from source where no wheel exists)"
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt"
+    echo "$want" >"$stamp"
+  fi
+}
+
+build_inputs_newer_than() {
+  # Any package manifest, CMake file, setup.py or message newer than the stamp means a rebuild.
+  find "$ROOT/src" \( -name package.xml -o -name CMakeLists.txt -o -name setup.py \
+    -o -name '*.msg' -o -name '*.srv' \) -newer "$1" -print -quit 2>/dev/null | grep -q .
+}
+
+cmd_build() {
+  local stamp="$ROOT/devel/.built"
+  if [ -f "$stamp" ] && ! build_inputs_newer_than "$stamp" && [ "${1:-}" != "--force" ]; then
+    return 0
+  fi
+  log "catkin_make"
+  (
+    cd "$ROOT"
+    set +u
+    # shellcheck disable=SC1091
+    [ -f /opt/ros/noetic/setup.bash ] && source /opt/ros/noetic/setup.bash
+    catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=OFF \
+      -DCMAKE_BUILD_TYPE=Release >"$ROOT/build.log" 2>&1 || { tail -40 "$ROOT/build.log" >&2; exit 1; }
+  )
+  touch "$stamp"
+}
+
+ensure_ready() {
+  cmd_setup
+  cmd_build
+}
+
+source_workspace() {
+  set +u
+  # shellcheck disable=SC1091
+  source "$ROOT/devel/setup.bash"
+  set -u
+  export PATH="$VENV/bin:$PATH"
+  export VIRTUAL_ENV="$VENV"
+  export TELEIMPEDANCE_ROOT="$ROOT"
+  # Nodes run by path from nodes/ use "#!/usr/bin/env python3": the venv's python must win.
+  hash -r
+}
+
+cmd_test() {
+  ensure_ready
+  source_workspace
+  cd "$ROOT"
+  log "ruff check"
+  ruff check .
+  log "pytest"
+  local rc=0
+  python -m pytest "$@" || rc=$?
+  if [ "$rc" -eq 5 ]; then
+    log "pytest ran no tests: that is a failure"
+    exit 1
+  fi
+  exit "$rc"
+}
+
+cmd_demo() {
+  ensure_ready
+  source_workspace
+  cd "$ROOT"
+  exec python -m teleimpedance.demo "$@"
+}
+
+cmd_launch() {
+  [ $# -ge 1 ] || { log "usage: $0 launch NAME [ARGS...]"; exit 2; }
+  local name="$1"; shift
+  local file="$ROOT/launch/$name.launch"
+  [ -f "$file" ] || { log "no such launch file: launch/$name.launch"; exit 2; }
+  ensure_ready
+  source_workspace
+  exec roslaunch "$file" "$@"
+}
+
+cmd_shell() {
+  ensure_ready
+  source_workspace
+  log "workspace sourced; exit to leave"
+  exec bash -i
+}
+
+cmd_run() {
+  ensure_ready
+  source_workspace
+  exec "$@"
+}
+
+main() {
+  local cmd="${1:-}"
+  [ $# -gt 0 ] && shift
+  case "$cmd" in
+    setup) cmd_setup ;;
+    build) cmd_setup; cmd_build --force ;;
+    test) cmd_test "$@" ;;
+    demo) cmd_demo "$@" ;;
+    launch) cmd_launch "$@" ;;
+    shell) cmd_shell ;;
+    run) cmd_run "$@" ;;
+    *) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; [ -z "$cmd" ] || exit 2 ;;
+  esac
+}
+
+main "$@"

@@ -1,0 +1,15 @@
+cmake_minimum_required(VERSION 3.0.2)
+project(teleimpedance_msgs)
+
+find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs)
+
+add_message_files(FILES
+  GripperCommand.msg
+  ImpedanceCommand.msg
+  InterfaceState.msg
+  TaskStatus.msg
+  TrackingStatus.msg
+)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+
+catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs)
