@@ -1,0 +1,216 @@
+"""The ``teleop`` node: tracked interface pose + interface state -> impedance command."""
+
+from __future__ import annotations
+
+import json
+import threading
+from typing import Any
+
+import numpy as np
+import rospy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from std_msgs.msg import Bool, Float32, String
+
+from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
+from teleimpedance.teleop.config import ConfigError
+from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, InterfaceState, TrackingStatus
+
+NODE_KEYS = {
+    "base_frame": "panda_link0",
+    "watchdog_rate": 50.0,
+    "haptic_rate": 50.0,
+    "status_rate": 2.0,
+}
+
+
+def pose_from_msg(msg: Any) -> Pose:
+    """geometry_msgs/Pose -> core Pose (raises ValueError on NaN / zero quaternion)."""
+    p, q = msg.position, msg.orientation
+    return Pose.from_arrays([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
+
+
+def fill_pose(msg: Any, pose: Pose) -> None:
+    """Write a core Pose into a geometry_msgs/Pose."""
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in pose.position)
+    q = pose.quat()
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = (
+        float(v) for v in q
+    )
+
+
+class TeleopNode:
+    """Clutch, scaling, alignment, FSR stiffness, safety and haptics (teleimpedance.teleop).
+
+    A command is published on every interface pose and every interface state message (lowest
+    latency), and at ``~watchdog_rate`` when neither arrives (so holds keep being commanded).
+
+    Subscribed topics:
+        interface/pose (geometry_msgs/PoseStamped): the handle in human_world.
+        interface/state (teleimpedance_msgs/InterfaceState): FSRs, slider, buttons.
+        interface/tracking (teleimpedance_msgs/TrackingStatus): valid=false holds at once.
+        interface/connected (std_msgs/Bool): false holds.
+        robot/ee_pose (geometry_msgs/PoseStamped): initial hold pose.
+        robot/wrench (geometry_msgs/WrenchStamped): external wrench -> haptic intensity.
+
+    Published topics:
+        teleop/command (teleimpedance_msgs/ImpedanceCommand): frame ``~base_frame``.
+        teleop/gripper (teleimpedance_msgs/GripperCommand, latched): on every button change.
+        interface/haptic (std_msgs/Float32): vibration intensity 0..1, at most ``~haptic_rate``.
+        teleop/status (std_msgs/String, latched): JSON {holding, reason, engaged, scaling,
+            stiffness}; on every hold/resume and at ``~status_rate``.
+
+    Parameters (see config/teleop.yaml for all of them, with units):
+        ~base_frame (str, default panda_link0), ~watchdog_rate (float, Hz, 50),
+        ~haptic_rate (float, Hz, 50), ~status_rate (float, Hz, 2), and every field of
+        teleimpedance.teleop.config.TeleopConfig (FSR calibration, stiffness ranges and rates,
+        scaling range, alignment, workspace box, speed limits, timeouts, haptic map, gripper).
+    """
+
+    def __init__(self) -> None:
+        params = rospy.get_param("~", {})
+        ns = rospy.resolve_name("~")
+        ns = ns if ns.endswith("/") else ns + "/"
+        node_params = {k: params.pop(k, default) for k, default in NODE_KEYS.items()}
+        try:
+            config = TeleopConfig.from_dict(params, prefix=ns)
+        except ConfigError as err:
+            rospy.logfatal(str(err))
+            raise
+        for key in ("watchdog_rate", "haptic_rate", "status_rate"):
+            if float(node_params[key]) <= 0:
+                raise ConfigError(f"{ns}{key} must be > 0, got {node_params[key]}")
+        self.base_frame = str(node_params["base_frame"])
+        self.watchdog_period = 1.0 / float(node_params["watchdog_rate"])
+        self.haptic_period = 1.0 / float(node_params["haptic_rate"])
+        self.status_period = 1.0 / float(node_params["status_rate"])
+        self.core = TeleopCore(config)
+        self.lock = threading.Lock()
+        self.last_publish = 0.0
+        self.last_haptic = 0.0
+        self.last_status = 0.0
+        self.last_out: TeleopOutput | None = None
+
+        self.pub_cmd = rospy.Publisher("teleop/command", ImpedanceCommand, queue_size=10)
+        self.pub_grip = rospy.Publisher("teleop/gripper", GripperCommand, queue_size=2, latch=True)
+        self.pub_haptic = rospy.Publisher("interface/haptic", Float32, queue_size=2)
+        self.pub_status = rospy.Publisher("teleop/status", String, queue_size=2, latch=True)
+        self.cmd_msg = ImpedanceCommand()
+        self.cmd_msg.header.frame_id = self.base_frame
+
+        rospy.Subscriber(
+            "interface/pose", PoseStamped, self.on_pose, queue_size=2, tcp_nodelay=True
+        )
+        rospy.Subscriber(
+            "interface/state", InterfaceState, self.on_state, queue_size=2, tcp_nodelay=True
+        )
+        rospy.Subscriber("interface/tracking", TrackingStatus, self.on_tracking, queue_size=2)
+        rospy.Subscriber("interface/connected", Bool, self.on_connected, queue_size=2)
+        rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
+        rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
+        self.timer = rospy.Timer(rospy.Duration(self.watchdog_period), self.on_timer)
+
+    # ---------------------------------------------------------------- callbacks
+    def on_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = pose_from_msg(msg.pose)
+        except ValueError as err:
+            rospy.logwarn_throttle(2.0, f"teleop: ignoring interface/pose: {err}")
+            return
+        with self.lock:
+            t = rospy.get_time()
+            self.core.on_interface_pose(t, pose)
+            self.step(t)
+
+    def on_state(self, msg: InterfaceState) -> None:
+        state = InterfaceInput(
+            float(msg.fsr_translational),
+            float(msg.fsr_rotational),
+            float(msg.scaling),
+            bool(msg.teleop_enabled),
+            bool(msg.gripper_closed),
+        )
+        with self.lock:
+            t = rospy.get_time()
+            self.core.on_interface_state(t, state)
+            self.step(t)
+
+    def on_tracking(self, msg: TrackingStatus) -> None:
+        with self.lock:
+            t = rospy.get_time()
+            self.core.on_tracking(t, bool(msg.valid))
+            if not msg.valid:
+                self.step(t)
+
+    def on_connected(self, msg: Bool) -> None:
+        with self.lock:
+            t = rospy.get_time()
+            self.core.on_connected(t, bool(msg.data))
+            self.step(t)
+
+    def on_robot_pose(self, msg: PoseStamped) -> None:
+        try:
+            pose = pose_from_msg(msg.pose)
+        except ValueError as err:
+            rospy.logwarn_throttle(2.0, f"teleop: ignoring robot/ee_pose: {err}")
+            return
+        with self.lock:
+            self.core.on_robot_pose(rospy.get_time(), pose)
+
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        now = rospy.get_time()
+        if now - self.last_haptic < self.haptic_period and now >= self.last_haptic:
+            return
+        self.last_haptic = now
+        f = msg.wrench.force
+        self.pub_haptic.publish(Float32(self.core.haptic(np.array([f.x, f.y, f.z]))))
+
+    def on_timer(self, _event: Any) -> None:
+        with self.lock:
+            t = rospy.get_time()
+            if t - self.last_publish >= 0.9 * self.watchdog_period or t < self.last_publish:
+                self.step(t)
+
+    # ---------------------------------------------------------------- output
+    def step(self, t: float) -> None:
+        """Run the core at ROS time t and publish (caller holds the lock)."""
+        out = self.core.step(t)
+        if out is None:
+            return
+        self.last_publish = t
+        msg = self.cmd_msg
+        msg.header.stamp = rospy.Time.from_sec(t) if t > 0 else rospy.Time.now()
+        fill_pose(msg.pose, out.pose)
+        msg.stiffness = [float(v) for v in out.stiffness]
+        msg.damping = [float(v) for v in out.damping]
+        self.pub_cmd.publish(msg)
+        if out.gripper is not None:
+            grip = GripperCommand()
+            grip.header.stamp = msg.header.stamp
+            grip.closed, grip.width, grip.force = (
+                out.gripper.closed,
+                out.gripper.width,
+                out.gripper.force,
+            )
+            self.pub_grip.publish(grip)
+        for event in out.events:
+            if event.startswith("hold"):
+                rospy.logwarn(f"teleop: {event}")
+            else:
+                rospy.loginfo(f"teleop: {event}")
+        if out.events or t - self.last_status >= self.status_period or t < self.last_status:
+            self.last_status = t
+            status = {
+                "holding": out.holding,
+                "reason": out.reason,
+                "engaged": self.core.engaged,
+                "scaling": round(out.scaling, 4),
+                "stiffness": [round(float(v), 2) for v in out.stiffness],
+            }
+            self.pub_status.publish(String(json.dumps(status)))
+        self.last_out = out
+
+
+def main() -> None:
+    rospy.init_node("teleop")
+    TeleopNode()
+    rospy.spin()

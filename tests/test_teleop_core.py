@@ -1,0 +1,366 @@
+"""Unit tests of the ROS-free teleoperation core (clutch, scaling, alignment, FSR map, rate limit,
+damping, safety holds, haptics)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore
+from teleimpedance.teleop.config import ConfigError, FsrCalibration
+from teleimpedance.teleop.haptic import haptic_intensity
+from teleimpedance.teleop.stiffness import (
+    StiffnessShaper,
+    damping_for,
+    fsr_to_stiffness,
+    press_fraction,
+)
+
+ROBOT0 = Pose(np.array([0.5, 0.0, 0.4]), Rotation.from_euler("xyz", [math.pi, 0.0, 0.0]))
+HAND0 = Pose(np.array([0.0, 0.0, 0.1]), Rotation.identity())
+
+
+def state(teleop=True, fsr_t=200, fsr_r=200, scaling=0.5, gripper=False) -> InterfaceInput:
+    return InterfaceInput(float(fsr_t), float(fsr_r), scaling, teleop, gripper)
+
+
+def make_core(**overrides) -> TeleopCore:
+    params = {"scaling_min": 0.5, "scaling_max": 1.5, "max_speed": 10.0, "max_angular_speed": 50.0}
+    params.update(overrides)
+    core = TeleopCore(TeleopConfig.from_dict(params))
+    core.on_robot_pose(0.0, ROBOT0)
+    core.on_connected(0.0, True)
+    return core
+
+
+def feed(core: TeleopCore, t: float, hand: Pose, st: InterfaceInput, tracking: bool = True):
+    core.on_interface_state(t, st)
+    core.on_tracking(t, tracking)
+    if tracking:
+        core.on_interface_pose(t, hand)
+    return core.step(t)
+
+
+def hand_at(x: float, y: float = 0.0, z: float = 0.1, yaw: float = 0.0) -> Pose:
+    return Pose(np.array([x, y, z]), Rotation.from_euler("z", yaw))
+
+
+# ---------------------------------------------------------------- clutch
+
+
+def test_first_command_holds_the_measured_pose():
+    core = make_core()
+    assert core.step(0.0) is not None
+    out = core.step(0.01)
+    assert np.allclose(out.pose.position, ROBOT0.position)
+    assert out.holding and out.reason == "no interface state yet"
+
+
+def test_no_command_without_a_robot_pose():
+    core = TeleopCore(TeleopConfig())
+    assert core.step(0.0) is None
+
+
+def test_engaging_does_not_jump_and_then_follows_the_hand():
+    core = make_core()
+    out = feed(core, 0.0, hand_at(0.3, 0.2), state(teleop=True))
+    # The hand is 30 cm away from anything: engaging must not move the robot.
+    assert np.allclose(out.pose.position, ROBOT0.position)
+    assert not out.holding
+    out = feed(core, 0.1, hand_at(0.35, 0.2), state(teleop=True))  # +5 cm at scale 1.0
+    assert np.allclose(out.pose.position, ROBOT0.position + [0.05, 0.0, 0.0], atol=1e-9)
+
+
+def test_toggling_teleop_mid_motion_never_jumps_more_than_1mm():
+    core = make_core(max_speed=0.5)
+    dt = 0.01
+    prev = None
+    max_jump = 0.0
+    for i in range(600):
+        t = i * dt
+        x = 0.2 * math.sin(2 * math.pi * 0.5 * t)  # the hand keeps moving, 0.63 m/s peak
+        on = (i // 75) % 2 == 0  # toggle every 0.75 s
+        out = feed(core, t, hand_at(x, 0.1 * x), state(teleop=on))
+        if prev is not None:
+            max_jump = max(max_jump, float(np.linalg.norm(out.pose.position - prev)))
+        prev = out.pose.position
+        if not on:
+            assert out.holding and out.reason == "teleop off"
+    # 0.5 m/s * 10 ms = 5 mm is the speed limit per step; a toggle must add nothing to the motion:
+    # check the steps right at the toggles are below 1 mm beyond the hand's own motion.
+    core2 = make_core()
+    feed(core2, 0.0, hand_at(0.0), state(teleop=True))
+    o1 = feed(core2, 0.01, hand_at(0.05), state(teleop=True))
+    o2 = feed(core2, 0.02, hand_at(0.10), state(teleop=False))  # off: holds o1
+    o3 = feed(core2, 0.03, hand_at(0.15), state(teleop=True))  # on again: re-clutch at o1
+    assert np.linalg.norm(o2.pose.position - o1.pose.position) < 1e-3
+    assert np.linalg.norm(o3.pose.position - o2.pose.position) < 1e-3
+    assert max_jump <= 0.5 * dt + 1e-9
+
+
+def test_off_holds_where_it_is():
+    core = make_core()
+    feed(core, 0.0, hand_at(0.0), state())
+    held = feed(core, 0.1, hand_at(0.1), state()).pose.position.copy()
+    for i in range(10):
+        out = feed(core, 0.2 + i * 0.01, hand_at(0.3 + 0.01 * i), state(teleop=False))
+        assert np.allclose(out.pose.position, held)
+
+
+def test_rotation_follows_relative_to_the_clutch():
+    core = make_core()
+    feed(core, 0.0, hand_at(0.0, yaw=0.4), state())
+    out = feed(core, 0.1, hand_at(0.0, yaw=0.4 + 0.3), state())
+    rel = out.pose.rotation * ROBOT0.rotation.inv()
+    assert np.allclose(rel.as_rotvec(), [0.0, 0.0, 0.3], atol=1e-9)
+
+
+# ---------------------------------------------------------------- scaling, alignment
+
+
+@pytest.mark.parametrize(
+    "slider, factor", [(0.0, 0.5), (0.5, 1.0), (1.0, 1.5), (-3.0, 0.5), (7.0, 1.5)]
+)
+def test_scaling_factor_range(slider, factor):
+    assert make_core().scaling_factor(slider) == pytest.approx(factor)
+
+
+def test_scaling_multiplies_the_displacement_and_a_slider_move_does_not_jump():
+    core = make_core()
+    feed(core, 0.0, hand_at(0.0), state(scaling=1.0))  # factor 1.5
+    out = feed(core, 0.1, hand_at(0.02), state(scaling=1.0))
+    assert out.pose.position[0] == pytest.approx(0.5 + 0.03)
+    out2 = feed(core, 0.2, hand_at(0.02), state(scaling=0.0))  # factor 0.5, hand still
+    assert np.allclose(out2.pose.position, out.pose.position)
+    out3 = feed(core, 0.3, hand_at(0.04), state(scaling=0.0))
+    assert out3.pose.position[0] == pytest.approx(0.53 + 0.01)
+
+
+def test_alignment_rotates_hand_displacements_into_the_base_frame():
+    core = make_core(alignment_rpy=[0.0, 0.0, math.pi / 2])
+    feed(core, 0.0, hand_at(0.0), state())
+    out = feed(core, 0.1, hand_at(0.05), state())  # +x in human_world -> +y in the base
+    assert np.allclose(out.pose.position - ROBOT0.position, [0.0, 0.05, 0.0], atol=1e-9)
+    out = feed(core, 0.2, hand_at(0.05, yaw=0.2), state())  # yaw about human z = base z here
+    rel = out.pose.rotation * ROBOT0.rotation.inv()
+    assert np.allclose(rel.as_rotvec(), [0.0, 0.0, 0.2], atol=1e-9)
+
+
+# ---------------------------------------------------------------- FSR -> stiffness
+
+
+def test_fsr_map_is_monotonic_and_bounded():
+    cal = FsrCalibration(rest=300, full=3500, deadband=0.05, gamma=1.7, k_min=50, k_max=900)
+    raw = np.arange(0, 4096)
+    k = np.array([fsr_to_stiffness(float(r), cal) for r in raw])
+    assert np.all(np.diff(k) >= 0.0)
+    assert k.min() == pytest.approx(50) and k.max() == pytest.approx(900)
+    assert fsr_to_stiffness(300, cal) == 50 and fsr_to_stiffness(3500, cal) == 900
+    assert fsr_to_stiffness(float("nan"), cal) == 50
+
+
+def test_fsr_map_with_an_inverted_divider_is_still_monotonic_in_the_press():
+    cal = FsrCalibration(rest=3800, full=400, k_min=10, k_max=20)
+    assert fsr_to_stiffness(3800, cal) == 10 and fsr_to_stiffness(400, cal) == 20
+    assert press_fraction(2000, cal) > press_fraction(3000, cal)
+
+
+def test_translational_fsr_drives_xyz_and_rotational_drives_rxyz():
+    shaper = StiffnessShaper(
+        FsrCalibration(rest=0, full=4000, deadband=0, k_min=100, k_max=1100),
+        FsrCalibration(rest=0, full=4000, deadband=0, k_min=5, k_max=45),
+        rate_translational=1e9,
+        rate_rotational=1e9,
+    )
+    shaper.update(0.0)
+    shaper.set_fsr(4000, 2000)
+    k = shaper.update(1.0)
+    assert np.allclose(k, [1100, 1100, 1100, 25, 25, 25])
+
+
+def test_stiffness_rate_limit():
+    shaper = StiffnessShaper(
+        FsrCalibration(rest=0, full=4000, deadband=0, k_min=100, k_max=1100),
+        FsrCalibration(rest=0, full=4000, deadband=0, k_min=5, k_max=45),
+        rate_translational=1000.0,
+        rate_rotational=10.0,
+    )
+    shaper.update(0.0)
+    shaper.set_fsr(4000, 4000)
+    k = shaper.update(0.1)
+    assert np.allclose(k, [200, 200, 200, 6, 6, 6])
+    k = shaper.update(10.0)
+    assert np.allclose(k, [1100, 1100, 1100, 45, 45, 45])
+    shaper.set_fsr(0, 0)
+    assert np.allclose(shaper.update(10.5), [600, 600, 600, 40, 40, 40])
+
+
+def test_damping_formula():
+    k = np.array([400.0, 900.0, 0.0, 16.0, 25.0, 1.0])
+    assert np.allclose(damping_for(k), 2 * 0.707 * np.sqrt(k))
+    assert np.allclose(damping_for(np.array([-5.0])), [0.0])
+
+
+def test_command_carries_stiffness_and_damping_in_range():
+    core = make_core()
+    cfg = core.config
+    for i in range(200):
+        out = feed(core, i * 0.01, hand_at(0.0), state(fsr_t=4095, fsr_r=0))
+    assert np.allclose(out.stiffness[:3], cfg.fsr_translational.k_max)
+    assert np.allclose(out.stiffness[3:], cfg.fsr_rotational.k_min)
+    assert np.allclose(out.damping, 2 * 0.707 * np.sqrt(out.stiffness))
+
+
+# ---------------------------------------------------------------- safety
+
+
+def run_until(core, t0, t1, hand_fn, st_fn, tracking_fn=lambda t: True, feed_state=lambda t: True):
+    outs = []
+    t = t0
+    while t < t1 - 1e-9:
+        if feed_state(t):
+            core.on_interface_state(t, st_fn(t))
+        tracking = tracking_fn(t)
+        core.on_tracking(t, tracking)
+        if tracking:
+            core.on_interface_pose(t, hand_fn(t))
+        outs.append(core.step(t))
+        t += 0.01
+    return outs
+
+
+def test_tracking_lost_holds_immediately_and_resume_reclutches():
+    core = make_core()
+    outs = run_until(
+        core, 0.0, 1.0, lambda t: hand_at(0.1 * t), lambda t: state(), lambda t: not 0.5 <= t < 0.7
+    )
+    lost = [o for o in outs[50:70]]
+    assert all(o.holding and o.reason == "tracking lost" for o in lost)
+    assert all(np.allclose(o.pose.position, outs[49].pose.position) for o in lost)
+    # After resuming, the command continues from the held pose (no jump to the hand's new place).
+    assert np.linalg.norm(outs[70].pose.position - outs[69].pose.position) < 1e-3
+    events = [e for o in outs for e in o.events]
+    assert events.count("hold: tracking lost") == 1
+    assert events.count("resume: following the interface") == 2  # the start, and after the loss
+
+
+def test_stale_pose_holds():
+    core = make_core(pose_timeout=0.1)
+    outs = run_until(
+        core, 0.0, 1.0, lambda t: hand_at(0.1 * t), lambda t: state(), lambda t: t < 0.4
+    )
+    # No TrackingStatus saying "lost" arrives here: only the timeout catches it.
+    core2 = make_core(pose_timeout=0.1)
+    outs = []
+    for i in range(100):
+        t = i * 0.01
+        core2.on_interface_state(t, state())
+        if t < 0.4:
+            core2.on_interface_pose(t, hand_at(0.1 * t))
+        outs.append(core2.step(t))
+    assert not outs[45].holding
+    assert outs[60].holding and outs[60].reason.startswith("interface pose stale")
+    assert np.allclose(outs[99].pose.position, outs[60].pose.position)
+
+
+def test_stale_interface_state_and_disconnect_hold():
+    core = make_core()
+    outs = run_until(
+        core, 0.0, 1.5, lambda t: hand_at(0.1 * t), lambda t: state(), feed_state=lambda t: t < 0.5
+    )
+    assert outs[100].holding and outs[100].reason.startswith("interface state stale")
+    core = make_core()
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    core.on_connected(0.3, False)
+    outs = run_until(core, 0.3, 0.6, lambda t: hand_at(0.1 * t), lambda t: state())
+    assert all(o.holding and o.reason == "device disconnected" for o in outs)
+    assert all(np.allclose(o.pose.position, outs[0].pose.position) for o in outs)
+
+
+def test_hold_keeps_stiffness_when_the_device_is_gone():
+    core = make_core(stiffness_rate_translational=1e6)
+    outs = run_until(core, 0.0, 0.3, lambda t: hand_at(0.0), lambda t: state(fsr_t=4095))
+    k_high = outs[-1].stiffness.copy()
+    core.on_connected(0.3, False)
+    outs = run_until(core, 0.3, 0.6, lambda t: hand_at(0.0), lambda t: state(fsr_t=0))
+    assert np.allclose(outs[-1].stiffness, k_high)
+
+
+def test_workspace_clamp_and_speed_limit():
+    core = make_core(max_speed=0.2, workspace_max=[0.6, 0.5, 0.8])
+    feed(core, 0.0, hand_at(0.0), state())
+    out = feed(core, 0.1, hand_at(0.5), state())  # wants +0.5 m in 0.1 s
+    assert out.pose.position[0] == pytest.approx(0.5 + 0.02)
+    for i in range(2, 200):
+        out = feed(core, 0.1 * i, hand_at(0.5), state())
+    assert out.pose.position[0] == pytest.approx(0.6)  # the box
+
+
+def test_angular_speed_limit():
+    core = make_core(max_angular_speed=1.0)
+    feed(core, 0.0, hand_at(0.0), state())
+    out = feed(core, 0.1, hand_at(0.0, yaw=1.0), state())
+    rel = out.pose.rotation * ROBOT0.rotation.inv()
+    assert np.linalg.norm(rel.as_rotvec()) == pytest.approx(0.1)
+
+
+def test_bad_input_is_rejected():
+    with pytest.raises(ValueError):
+        Pose.from_arrays([0, 0, float("nan")], [0, 0, 0, 1])
+    with pytest.raises(ValueError):
+        Pose.from_arrays([0, 0, 0], [0, 0, 0, 0])
+    core = make_core()
+    core.on_interface_state(0.0, InterfaceInput(0, 0, float("nan"), True, False))
+    assert core.rejected_inputs == 1
+    assert core.hold_reason(0.0) == "no interface state yet"
+
+
+def test_gripper_command_on_change_only():
+    core = make_core()
+    outs = run_until(core, 0.0, 0.3, lambda t: hand_at(0.0), lambda t: state(gripper=t >= 0.15))
+    grips = [o.gripper for o in outs if o.gripper is not None]
+    assert [g.closed for g in grips] == [False, True]
+    assert grips[0].width == pytest.approx(0.08) and grips[1].width == 0.0
+
+
+# ---------------------------------------------------------------- haptic
+
+
+def test_haptic_map():
+    assert haptic_intensity(np.array([1.0, 0, 0]), 2.0, 30.0) == 0.0
+    assert haptic_intensity(np.array([0, 0, 16.0]), 2.0, 30.0) == pytest.approx(0.5)
+    assert haptic_intensity(np.array([0, 300.0, 0]), 2.0, 30.0) == 1.0
+    assert haptic_intensity(np.array([0, 300.0, 0]), 2.0, 30.0, 0.6) == pytest.approx(0.6)
+    assert haptic_intensity(np.array([np.nan, 0, 0]), 2.0, 30.0) == 0.0
+    f = np.linspace(0, 50, 200)
+    values = [haptic_intensity(np.array([x, 0, 0]), 2.0, 30.0) for x in f]
+    assert np.all(np.diff(values) >= 0)
+
+
+# ---------------------------------------------------------------- config
+
+
+def test_config_errors_name_the_parameter():
+    with pytest.raises(ConfigError, match="~max_speed"):
+        TeleopConfig.from_dict({"max_speed": -1}, prefix="~")
+    with pytest.raises(ConfigError, match="bogus"):
+        TeleopConfig.from_dict({"bogus": 1})
+    with pytest.raises(ConfigError, match="fsr_rotational"):
+        TeleopConfig.from_dict({"fsr_rotational": {"k_min": 10, "k_max": 1}})
+    with pytest.raises(ConfigError, match="workspace"):
+        TeleopConfig.from_dict({"workspace_min": [1, 1, 1], "workspace_max": [0, 0, 0]})
+
+
+def test_config_yaml_loads():
+    import yaml
+    from rosharness import ROOT
+
+    data = yaml.safe_load((ROOT / "src/teleimpedance/config/teleop.yaml").read_text())
+    cfg = TeleopConfig.from_dict({k: v for k, v in data.items() if k not in NODE_ONLY_KEYS})
+    assert cfg.fsr_translational.k_max > cfg.fsr_translational.k_min
+
+
+NODE_ONLY_KEYS = {"base_frame", "watchdog_rate", "haptic_rate", "status_rate"}
