@@ -1,0 +1,228 @@
+"""Cartesian impedance control law of the simulated Panda (ROS-free, numpy + scipy only).
+
+Per control step (``dt``, 1 kHz by default), like franka_ros' ``cartesian_impedance_example_controller``:
+
+1. The target pose, stiffness and damping are filtered with a first-order (exponential) filter, so
+   a step in the command becomes smooth (orientation: a fraction of the rotation vector towards the
+   target, i.e. slerp).
+2. Error ``e = [p_d - p, rotvec(R_d R^T)]`` in the base frame (orientation error from the two
+   quaternions with scipy's ``Rotation``; always the shortest rotation).
+3. ``F = K e - D xdot`` with ``xdot = J dq``, ``K = diag(k)``; the damping ``d`` of the command is
+   taken *per unit mass* and turned into a matrix with the task-space inertia
+   ``L = (J M^-1 J^T)^-1`` by double diagonalisation, ``D = L^1/2 diag(d/2) + diag(d/2) L^1/2``
+   (with ``d = 2 zeta sqrt(k)`` this is damping ratio zeta on every axis), or ``D = diag(d)`` when
+   ``damping_uses_inertia`` is false.
+4. ``tau = J^T F + N (k_ns (q_ref - q) - d_ns dq) + tau_gc`` with the dynamically consistent
+   null-space projector ``N = I - J^T L J M^-1`` and ``tau_gc`` gravity + Coriolis from inverse dynamics.
+5. The torque rate is limited per joint and the torque clamped to the joint limits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+
+
+class ControllerConfigError(ValueError):
+    """A controller parameter is missing or out of range (the message names it)."""
+
+
+def _arr(d: Mapping[str, Any], key: str, n: int, prefix: str, default: Any = None) -> np.ndarray:
+    value = d.get(key, default)
+    if value is None:
+        raise ControllerConfigError(f"missing parameter '{prefix}{key}'")
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ControllerConfigError(f"'{prefix}{key}' must be {n} numbers, got {value!r}") from exc
+    if arr.size == 1 and n > 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ControllerConfigError(
+            f"'{prefix}{key}' must be {n} finite numbers >= 0, got {value!r}"
+        )
+    return arr
+
+
+def _pos(d: Mapping[str, Any], key: str, prefix: str, default: float) -> float:
+    value = d.get(key, default)
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ControllerConfigError(f"'{prefix}{key}' must be a number, got {value!r}") from exc
+    if not np.isfinite(x) or x < 0:
+        raise ControllerConfigError(f"'{prefix}{key}' must be finite and >= 0, got {value!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and limits (units in the field comments; see ``config/sim_robot.yaml``)."""
+
+    default_stiffness: np.ndarray  # [N/m x3, Nm/rad x3]
+    default_damping: np.ndarray  # per unit mass [N s/m x3, Nm s/rad x3]
+    max_stiffness: np.ndarray
+    max_damping: np.ndarray
+    damping_uses_inertia: bool = True
+    target_filter_time_constant: float = 0.05  # [s]
+    stiffness_filter_time_constant: float = 0.05  # [s]
+    max_torque_rate: float = 1000.0  # [Nm/s]
+    torque_limits: np.ndarray = field(
+        default_factory=lambda: np.asarray(PANDA_TORQUE_LIMITS)
+    )  # [Nm]
+    nullspace_stiffness: float = 10.0  # [Nm/rad]
+    nullspace_damping: float = 2.0  # [Nm s/rad]
+    inertia_update_steps: int = 5  # [1]
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], prefix: str = "controller/") -> ControllerConfig:
+        """Validate the ``controller`` mapping; errors name the key."""
+        steps = d.get("inertia_update_steps", 5)
+        if not isinstance(steps, int) or steps < 1:
+            raise ControllerConfigError(f"'{prefix}inertia_update_steps' must be an int >= 1")
+        cfg = cls(
+            default_stiffness=_arr(d, "default_stiffness", 6, prefix),
+            default_damping=_arr(d, "default_damping", 6, prefix),
+            max_stiffness=_arr(d, "max_stiffness", 6, prefix),
+            max_damping=_arr(d, "max_damping", 6, prefix),
+            damping_uses_inertia=bool(d.get("damping_uses_inertia", True)),
+            target_filter_time_constant=_pos(d, "target_filter_time_constant", prefix, 0.05),
+            stiffness_filter_time_constant=_pos(d, "stiffness_filter_time_constant", prefix, 0.05),
+            max_torque_rate=_pos(d, "max_torque_rate", prefix, 1000.0),
+            torque_limits=_arr(d, "torque_limits", 7, prefix, PANDA_TORQUE_LIMITS),
+            nullspace_stiffness=_pos(d, "nullspace_stiffness", prefix, 10.0),
+            nullspace_damping=_pos(d, "nullspace_damping", prefix, 2.0),
+            inertia_update_steps=steps,
+        )
+        if cfg.max_torque_rate <= 0:
+            raise ControllerConfigError(f"'{prefix}max_torque_rate' must be > 0")
+        return cfg
+
+
+def sqrtm_spd(a: np.ndarray) -> np.ndarray:
+    """Square root of a symmetric positive (semi-)definite matrix (eigen-decomposition)."""
+    w, v = np.linalg.eigh(0.5 * (a + a.T))
+    return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+
+
+def orientation_error(target: Rotation, current: Rotation) -> np.ndarray:
+    """Rotation vector (base frame) that turns ``current`` into ``target`` [rad], |.| <= pi."""
+    return (target * current.inv()).as_rotvec()
+
+
+class CartesianImpedanceController:
+    """Stateful impedance law: filters, task inertia cache, torque-rate memory.
+
+    Args:
+        cfg: gains and limits.
+        dt: control period [s].
+        q_ref: null-space posture, 7 joint angles [rad].
+    """
+
+    def __init__(self, cfg: ControllerConfig, dt: float, q_ref: Sequence[float]) -> None:
+        self.cfg = cfg
+        self.dt = float(dt)
+        self.q_ref = np.asarray(q_ref, dtype=float)
+        self.alpha_pose = self._alpha(cfg.target_filter_time_constant)
+        self.alpha_gain = self._alpha(cfg.stiffness_filter_time_constant)
+        self.position_d = np.zeros(3)
+        self.rotation_d = Rotation.identity()
+        self.stiffness = cfg.default_stiffness.copy()
+        self.damping = cfg.default_damping.copy()
+        self.tau_prev: np.ndarray | None = None
+        self._lambda_sqrt = np.eye(6)
+        self._ns_proj = np.eye(7)
+        self._steps = 0
+        self.last_unclamped = np.zeros(7)
+        self.saturated = np.zeros(7, dtype=bool)
+
+    def _alpha(self, tau: float) -> float:
+        return 1.0 if tau <= 0 else self.dt / (tau + self.dt)
+
+    def reset(self, position: np.ndarray, rotation: Rotation, tau: np.ndarray | None) -> None:
+        """Start filtered targets at the current pose and the torque memory at ``tau``."""
+        self.position_d = np.asarray(position, dtype=float).copy()
+        self.rotation_d = rotation
+        self.tau_prev = None if tau is None else np.asarray(tau, dtype=float).copy()
+        self._steps = 0
+
+    def clamp_gains(
+        self, stiffness: np.ndarray, damping: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stiffness and damping clamped to ``[0, max]`` per axis."""
+        return (
+            np.clip(stiffness, 0.0, self.cfg.max_stiffness),
+            np.clip(damping, 0.0, self.cfg.max_damping),
+        )
+
+    def compute(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        position: np.ndarray,
+        rotation: Rotation,
+        jacobian: np.ndarray,
+        tau_gc: np.ndarray,
+        mass_matrix: np.ndarray | None,
+        target_position: np.ndarray,
+        target_rotation: Rotation,
+        target_stiffness: np.ndarray,
+        target_damping: np.ndarray,
+    ) -> np.ndarray:
+        """One control step: the 7 joint torques to apply [Nm].
+
+        Args:
+            q, dq: arm joint positions [rad] and velocities [rad/s] (7).
+            position, rotation: measured hand pose in the base frame [m].
+            jacobian: 6x7 geometric Jacobian of the hand frame (linear rows first) in the base frame.
+            tau_gc: gravity + Coriolis torques from inverse dynamics (7) [Nm].
+            mass_matrix: 7x7 joint-space inertia, or None to keep the cached task inertia.
+            target_position, target_rotation: commanded (unfiltered) hand pose.
+            target_stiffness, target_damping: commanded (already clamped) gains.
+        """
+        cfg = self.cfg
+        a, b = self.alpha_pose, self.alpha_gain
+        self.position_d += a * (target_position - self.position_d)
+        step = orientation_error(target_rotation, self.rotation_d)
+        if np.any(step):
+            self.rotation_d = Rotation.from_rotvec(a * step) * self.rotation_d
+        self.stiffness += b * (target_stiffness - self.stiffness)
+        self.damping += b * (target_damping - self.damping)
+
+        if mass_matrix is not None:
+            x = np.linalg.solve(mass_matrix, jacobian.T)  # M^-1 J^T (7x6)
+            lam_inv = jacobian @ x
+            lam = np.linalg.solve(lam_inv + 1e-6 * np.eye(6), np.eye(6))
+            self._lambda_sqrt = sqrtm_spd(lam)
+            self._ns_proj = np.eye(7) - jacobian.T @ lam @ x.T
+
+        error = np.concatenate(
+            [self.position_d - position, orientation_error(self.rotation_d, rotation)]
+        )
+        xdot = jacobian @ dq
+        if cfg.damping_uses_inertia:
+            half = 0.5 * self.damping
+            dmat = self._lambda_sqrt * half[None, :] + half[:, None] * self._lambda_sqrt
+            damping_force = dmat @ xdot
+        else:
+            damping_force = self.damping * xdot
+        force = self.stiffness * error - damping_force
+        tau_task = jacobian.T @ force
+        tau_ns = self._ns_proj @ (
+            cfg.nullspace_stiffness * (self.q_ref - q) - cfg.nullspace_damping * dq
+        )
+        tau = tau_task + tau_ns + tau_gc
+        if self.tau_prev is not None:
+            max_step = cfg.max_torque_rate * self.dt
+            tau = self.tau_prev + np.clip(tau - self.tau_prev, -max_step, max_step)
+        self.last_unclamped = tau
+        self.saturated = np.abs(tau) >= cfg.torque_limits
+        tau = np.clip(tau, -cfg.torque_limits, cfg.torque_limits)
+        self.tau_prev = tau
+        return tau
