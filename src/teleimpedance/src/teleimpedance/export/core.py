@@ -1,0 +1,543 @@
+"""One bag in, one demonstration's arrays out: resampling on a fixed rate by zero-order hold.
+
+Pure and ROS-free (rosbags, numpy and scipy only). :func:`convert` reads one bag (recovering an
+unindexed one, see :mod:`teleimpedance.export.bagio`), picks the topics of :data:`STREAMS` by
+name (a topic matches when it is ``/<name>`` or ends in ``/<name>``, so a namespace is fine) and
+returns a :class:`Demo`.
+
+Time base: each message is placed at its ``header.stamp`` (the time the data refers to: the sim
+step of a joint state, the camera frame's time); a message without a header, or with a zero
+stamp, is placed at its bag receive time. ``clock="receive"`` uses the receive time for all.
+
+Grid: ``t_k = t_start + round(k * 1e9 / rate)`` ns for ``k = 0 .. N-1``, where ``t_start`` is the
+latest first stamp of the continuous streams that are present (joint states, end-effector pose,
+command, and wrench, cameras, objects when recorded) and the last sample is at or before the
+earliest last stamp of those streams. So every sample has data from every continuous stream and
+nothing is extrapolated past the end. Zero-order hold without future leakage: sample ``k`` of a
+stream is the message with the largest stamp ``<= t_k`` (of equal stamps, the last received).
+Sparse streams (gripper command, task status, interface state) that have not sent anything yet
+at ``t_k`` take documented defaults (gripper open, task not successful, zeros).
+
+The keys of :attr:`Demo.arrays` are listed in the README (``logging`` section): shape, dtype,
+unit and frame of each.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.export.bagio import BagConnection, BagError, BagSource, open_bag
+from teleimpedance.export.msgdefs import MSG_DEFINITIONS
+
+ProgressFn = Callable[[int], None]
+DEFAULT_RATE_HZ = 30.0
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+METADATA_TOPIC = "demo/metadata"
+
+
+class ConvertError(Exception):
+    """A bag cannot be turned into a demonstration (one line, naming the bag)."""
+
+
+@dataclass(frozen=True)
+class Stream:
+    """A topic the export reads.
+
+    Attributes:
+        name: Topic name relative to the recording namespace.
+        msgtype: Expected message type (rosbags spelling).
+        continuous: Published at a steady rate; bounds the time grid.
+        required: The bag cannot be converted without it.
+    """
+
+    name: str
+    msgtype: str
+    continuous: bool
+    required: bool = False
+
+
+STREAMS: dict[str, Stream] = {
+    "joint_states": Stream("joint_states", "sensor_msgs/msg/JointState", True, True),
+    "ee_pose": Stream("robot/ee_pose", "geometry_msgs/msg/PoseStamped", True, True),
+    "command": Stream("teleop/command", "teleimpedance_msgs/msg/ImpedanceCommand", True, True),
+    "wrench": Stream("robot/wrench", "geometry_msgs/msg/WrenchStamped", True),
+    "static": Stream("robot/static_camera/image_raw", "sensor_msgs/msg/Image", True),
+    "wrist": Stream("robot/wrist_camera/image_raw", "sensor_msgs/msg/Image", True),
+    "objects": Stream("sim/objects", "geometry_msgs/msg/PoseArray", True),
+    "gripper": Stream("teleop/gripper", "teleimpedance_msgs/msg/GripperCommand", False),
+    "task": Stream("sim/task", "teleimpedance_msgs/msg/TaskStatus", False),
+    "interface": Stream("interface/state", "teleimpedance_msgs/msg/InterfaceState", False),
+}
+
+
+@dataclass
+class Demo:
+    """One converted demonstration.
+
+    Attributes:
+        name: The bag's file name without ``.bag``/``.bag.active``.
+        source: The bag.
+        arrays: Dataset keys (``time``, ``obs/...``, ``actions/...``, ``task/...``, ``success``).
+        metadata: The recorder's metadata (merged ``/demo/metadata`` JSON messages), plus
+            ``source_bag``, ``rate_hz``, ``clock``, ``topics`` (message counts) and ``recovered``.
+        warnings: Things the user should know (recovered bag, missing optional topics, ...).
+    """
+
+    name: str
+    source: Path
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def num_samples(self) -> int:
+        """Number of samples on the time grid."""
+        return int(self.arrays["time"].shape[0])
+
+
+def demo_name(path: Path) -> str:
+    """``demo_x.bag`` and ``demo_x.bag.active`` both give ``demo_x``."""
+    name = path.name
+    for suffix in (".active", ".bag"):
+        name = name.removesuffix(suffix)
+    return name
+
+
+def _match(conns: Sequence[BagConnection], stream: Stream) -> BagConnection | None:
+    hits = [
+        c
+        for c in conns
+        if c.msgtype == stream.msgtype
+        and (c.topic == "/" + stream.name or c.topic.endswith("/" + stream.name))
+    ]
+    if not hits:
+        return None
+    return min(hits, key=lambda c: (len(c.topic), c.id))  # the least-namespaced one
+
+
+def _has_header(conn: BagConnection) -> bool:
+    """True when the message's first field is a std_msgs/Header (stamp at bytes 4..12)."""
+    for line in conn.msgdef.splitlines():
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        if "=" in text:  # a constant
+            continue
+        return text.split()[0] in ("Header", "std_msgs/Header")
+    return False
+
+
+def _typestore(conns: Sequence[BagConnection]) -> Any:
+    """A ROS 1 typestore knowing every type the bag's connections carry (from their msgdefs)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    types: dict[str, Any] = {}
+    for conn in conns:
+        text = conn.msgdef or MSG_DEFINITIONS.get(conn.msgtype, "")
+        if text:
+            types.update(get_types_from_msg(text, conn.msgtype))
+    store.register(types)
+    return store
+
+
+@dataclass
+class _Collected:
+    conn: BagConnection
+    stamps: list[int] = field(default_factory=list)
+    raws: list[bytes] = field(default_factory=list)
+
+
+def _collect(
+    source: BagSource,
+    chosen: dict[str, BagConnection],
+    meta_conn: BagConnection | None,
+    clock: str,
+    progress: ProgressFn | None,
+) -> tuple[dict[str, _Collected], list[bytes]]:
+    by_id = {c.id: (role, _Collected(c)) for role, c in chosen.items()}
+    header = {c.id: (clock == "header" and _has_header(c)) for c in chosen.values()}
+    metadata_raws: list[bytes] = []
+    ids = set(by_id)
+    if meta_conn is not None:
+        ids.add(meta_conn.id)
+    unpack = struct.Struct("<II").unpack_from
+    pending = 0
+    for cid, t_ns, raw in source.messages(ids):
+        pending += 1
+        if pending == 4096:
+            if progress is not None:
+                progress(pending)
+            pending = 0
+        item = by_id.get(cid)
+        if item is None:
+            metadata_raws.append(raw)
+            continue
+        stamp = t_ns
+        if header[cid] and len(raw) >= 12:
+            secs, nsecs = unpack(raw, 4)
+            if secs or nsecs:
+                stamp = secs * 1_000_000_000 + nsecs
+        coll = item[1]
+        coll.stamps.append(stamp)
+        coll.raws.append(raw)
+    if progress is not None and pending:
+        progress(pending)
+    return {role: coll for role, coll in by_id.values()}, metadata_raws
+
+
+def _pose7(p: Any) -> list[float]:
+    return [p.position.x, p.position.y, p.position.z,
+            p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]  # fmt: skip
+
+
+class _JointExtractor:
+    """Joint positions/velocities by name (falls back to message order when names are absent)."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple[str, ...], tuple[list[int], list[int]]] = {}
+
+    def __call__(self, msg: Any) -> list[float]:
+        names = tuple(msg.name)
+        idx = self._cache.get(names)
+        if idx is None:
+            pos = {n: i for i, n in enumerate(names)}
+            if all(j in pos for j in ARM_JOINTS):
+                arm = [pos[j] for j in ARM_JOINTS]
+            elif len(msg.position) >= 7:
+                arm = list(range(7))
+            else:
+                raise ConvertError(f"joint_states without the 7 arm joints (names {names})")
+            fingers = [pos[j] for j in FINGER_JOINTS if j in pos]
+            if len(fingers) != 2:
+                fingers = [7, 8] if len(msg.position) >= 9 else []
+            idx = (arm, fingers)
+            self._cache[names] = idx
+        arm, fingers = idx
+        q = np.asarray(msg.position, dtype=np.float64)
+        v = np.asarray(msg.velocity, dtype=np.float64)
+        qv = q[arm].tolist()
+        vv = v[arm].tolist() if len(v) == len(q) else [float("nan")] * 7
+        gv = q[fingers].tolist() if fingers else [float("nan")] * 2
+        return qv + vv + gv
+
+
+def _image(msg: Any, bag: str) -> np.ndarray:
+    """An (H, W, 3) uint8 RGB array from a sensor_msgs/Image."""
+    enc = msg.encoding.lower()
+    channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3}
+    if enc not in channels:
+        raise ConvertError(f"{bag}: image encoding {msg.encoding!r} is not supported")
+    ch = channels[enc]
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if step < w * ch or data.size < h * step:
+        raise ConvertError(f"{bag}: image data too short for {w}x{h} {msg.encoding}")
+    img = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+    if ch == 1:
+        return np.repeat(img, 3, axis=2)
+    if enc.startswith("bgr"):
+        return img[:, :, 2::-1]
+    return img[:, :, :3]
+
+
+def _grid(colls: dict[str, _Collected], rate_hz: float, bag: str) -> np.ndarray:
+    cont = [r for r in colls if STREAMS[r].continuous and colls[r].stamps]
+    t_start = max(min(colls[r].stamps) for r in cont)
+    t_end = min(max(colls[r].stamps) for r in cont)
+    if t_end < t_start:
+        raise ConvertError(f"{bag}: the recorded streams do not overlap in time")
+    n = int(np.floor((t_end - t_start) * rate_hz / 1e9 + 1e-9)) + 1
+    offsets = np.rint(np.arange(n, dtype=np.float64) * (1e9 / rate_hz)).astype(np.int64)
+    grid = np.int64(t_start) + offsets
+    return grid[grid <= t_end]
+
+
+def hold_runs(stamps: Sequence[int], grid: np.ndarray) -> list[tuple[int, int, int]]:
+    """Zero-order hold as runs: ``(message index, first sample, end sample)``.
+
+    Sample ``k`` holds the message with the largest stamp ``<= grid[k]`` (of equal stamps, the
+    last received); samples before the first message are in no run.
+
+    Args:
+        stamps: Message stamps in received order [ns].
+        grid: Sample times, increasing [ns].
+
+    Returns:
+        Runs covering the held samples, in time order; indices are into ``stamps``.
+    """
+    s = np.asarray(stamps, dtype=np.int64)
+    order = np.argsort(s, kind="stable")
+    pos = np.searchsorted(s[order], grid, side="right") - 1
+    if len(pos) == 0:
+        return []
+    starts = np.concatenate(([0], np.flatnonzero(np.diff(pos)) + 1))
+    ends = np.concatenate((starts[1:], [len(pos)]))
+    return [
+        (int(order[pos[a]]), int(a), int(b))
+        for a, b in zip(starts, ends, strict=True)
+        if pos[a] >= 0
+    ]
+
+
+def _sample(
+    coll: _Collected,
+    grid: np.ndarray,
+    store: Any,
+    extract: Callable[[Any], Any],
+    width: int | tuple[int, ...],
+    dtype: Any,
+    default: Any = 0,
+) -> np.ndarray:
+    shape = (len(grid), *((width,) if isinstance(width, int) else width))
+    out = np.empty(shape, dtype=dtype)
+    out[...] = default
+    msgtype = coll.conn.msgtype
+    deserialize = store.deserialize_ros1
+    for index, a, b in hold_runs(coll.stamps, grid):
+        out[a:b] = extract(deserialize(coll.raws[index], msgtype))
+    return out
+
+
+def _quat_ok(q: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(q, axis=1)
+    return np.isfinite(n) & (n > 1e-6)
+
+
+def vices_action(
+    ee_pos: np.ndarray, ee_quat: np.ndarray, pose: np.ndarray, stiffness: np.ndarray
+) -> np.ndarray:
+    """The VICES vector ``[dx dy dz drx dry drz kx ky kz krx kry krz]`` per sample.
+
+    Args:
+        ee_pos: (N, 3) current end-effector position in panda_link0 [m].
+        ee_quat: (N, 4) current orientation, x y z w.
+        pose: (N, 7) desired pose (position [m], quaternion x y z w), same frame.
+        stiffness: (N, 6) commanded stiffness [N/m, Nm/rad].
+
+    Returns:
+        (N, 12) float64: desired minus current position [m]; rotation vector of
+        ``R_desired * R_current^-1`` in the base frame [rad]; the stiffness.
+    """
+    n = len(ee_pos)
+    out = np.zeros((n, 12), dtype=np.float64)
+    out[:, :3] = pose[:, :3] - ee_pos
+    ok = _quat_ok(ee_quat) & _quat_ok(pose[:, 3:7])
+    if ok.any():
+        delta = Rotation.from_quat(pose[ok, 3:7]) * Rotation.from_quat(ee_quat[ok]).inv()
+        out[ok, 3:6] = delta.as_rotvec()
+    out[~ok, 3:6] = np.nan
+    out[:, 6:] = stiffness
+    return out
+
+
+def convert(
+    bag: Path,
+    *,
+    rate_hz: float = DEFAULT_RATE_HZ,
+    clock: str = "header",
+    images: bool = True,
+    progress: ProgressFn | None = None,
+) -> Demo:
+    """Convert one bag into a demonstration on a fixed-rate grid.
+
+    Args:
+        bag: A ``.bag`` file (Debian's ``rosbag record``, ``demo_recorder``, rosbags' Writer;
+            compressed or not; an unindexed ``.bag.active`` left by a killed recorder is
+            recovered with a warning).
+        rate_hz: Sample rate of the grid [Hz] (default 30, the camera rate).
+        clock: ``"header"`` (header stamps, receive time for headerless messages) or
+            ``"receive"`` (the bag's receive times).
+        images: Export the camera images (``obs/images/*``).
+        progress: Called with the number of messages read since the last call.
+
+    Returns:
+        The demonstration.
+
+    Raises:
+        ConvertError: The bag is unreadable, or lacks a required topic, or its data is bad.
+    """
+    if rate_hz <= 0 or not np.isfinite(rate_hz):
+        raise ConvertError(f"rate must be positive, got {rate_hz}")
+    if clock not in ("header", "receive"):
+        raise ConvertError(f"clock must be 'header' or 'receive', got {clock!r}")
+    bag = Path(bag)
+    try:
+        source = open_bag(bag)
+    except BagError as err:
+        raise ConvertError(str(err)) from None
+    except Exception as err:  # rosbags raises several types for a damaged file
+        raise ConvertError(f"{bag}: unreadable bag ({type(err).__name__}: {err})") from None
+    with source:
+        try:
+            return _convert_open(source, bag, rate_hz, clock, images, progress)
+        except ConvertError:
+            raise
+        except Exception as err:
+            raise ConvertError(f"{bag}: {type(err).__name__}: {err}") from None
+
+
+def _convert_open(
+    source: BagSource,
+    bag: Path,
+    rate_hz: float,
+    clock: str,
+    images: bool,
+    progress: ProgressFn | None,
+) -> Demo:
+    warnings = list(source.warnings)
+    chosen: dict[str, BagConnection] = {}
+    for role, stream in STREAMS.items():
+        if not images and role in ("static", "wrist"):
+            continue
+        conn = _match(source.connections, stream)
+        if conn is not None and conn.msgcount > 0:
+            chosen[role] = conn
+    meta_conn = next(
+        (
+            c
+            for c in source.connections
+            if c.msgtype == "std_msgs/msg/String" and c.topic.endswith("/" + METADATA_TOPIC)
+        ),
+        None,
+    )
+    missing = [STREAMS[r].name for r in STREAMS if STREAMS[r].required and r not in chosen]
+    if missing:
+        raise ConvertError(f"{bag}: no messages on required topic(s) {', '.join(missing)}")
+    store = _typestore([*chosen.values(), *([meta_conn] if meta_conn else [])])
+    colls, meta_raws = _collect(source, chosen, meta_conn, clock, progress)
+    missing = [STREAMS[r].name for r in STREAMS if STREAMS[r].required and not colls[r].stamps]
+    if missing:
+        raise ConvertError(f"{bag}: no messages on required topic(s) {', '.join(missing)}")
+
+    metadata: dict[str, Any] = {}
+    for raw in meta_raws:
+        text = store.deserialize_ros1(raw, "std_msgs/msg/String").data
+        try:
+            metadata.update(json.loads(text))
+        except json.JSONDecodeError:
+            warnings.append(f"{bag.name}: a {METADATA_TOPIC} message is not JSON; ignored")
+
+    grid = _grid(colls, rate_hz, bag.name)
+    arrays: dict[str, np.ndarray] = {"time": grid}
+    f64 = np.float64
+
+    ee = _sample(colls["ee_pose"], grid, store, lambda m: _pose7(m.pose), 7, f64)
+    arrays["obs/ee_pos"] = ee[:, :3].copy()
+    arrays["obs/ee_quat"] = ee[:, 3:].copy()
+    js = _sample(colls["joint_states"], grid, store, _JointExtractor(), 16, f64)
+    arrays["obs/joint_pos"] = js[:, :7].copy()
+    arrays["obs/joint_vel"] = js[:, 7:14].copy()
+    arrays["obs/gripper"] = js[:, 14:16].copy()
+    if "wrench" in colls:
+        arrays["obs/wrench"] = _sample(
+            colls["wrench"],
+            grid,
+            store,
+            lambda m: [
+                m.wrench.force.x,
+                m.wrench.force.y,
+                m.wrench.force.z,
+                m.wrench.torque.x,
+                m.wrench.torque.y,
+                m.wrench.torque.z,
+            ],  # fmt: skip
+            6,
+            f64,
+        )
+    for cam in ("static", "wrist"):
+        if cam not in colls:
+            continue
+        first = store.deserialize_ros1(colls[cam].raws[0], colls[cam].conn.msgtype)
+        shape = _image(first, bag.name).shape
+        arrays[f"obs/images/{cam}"] = _sample(
+            colls[cam], grid, store, lambda m: _image(m, bag.name), shape, np.uint8
+        )
+    if "objects" in colls:
+
+        def objects(m: Any) -> list[float]:
+            if len(m.poses) < 2:
+                raise ConvertError(f"{bag}: sim/objects needs 2 poses (peg, hole)")
+            return _pose7(m.poses[0]) + _pose7(m.poses[1])
+
+        obj = _sample(colls["objects"], grid, store, objects, 14, f64)
+        arrays["obs/peg_pose"] = obj[:, :7].copy()
+        arrays["obs/hole_pose"] = obj[:, 7:].copy()
+
+    cmd = _sample(
+        colls["command"],
+        grid,
+        store,
+        lambda m: _pose7(m.pose) + list(m.stiffness) + list(m.damping),
+        19,
+        f64,
+    )
+    arrays["actions/pose"] = cmd[:, :7].copy()
+    arrays["actions/stiffness"] = cmd[:, 7:13].copy()
+    arrays["actions/damping"] = cmd[:, 13:19].copy()
+    if "gripper" in colls:
+        grip = _sample(colls["gripper"], grid, store, lambda m: [float(m.closed), m.width], 2, f64)
+    else:
+        grip = np.zeros((len(grid), 2))
+        warnings.append(f"{bag.name}: no teleop/gripper messages; actions/gripper is 0 (open)")
+    arrays["actions/gripper"] = grip[:, 0].copy()
+    arrays["actions/gripper_width"] = grip[:, 1].copy()
+    arrays["actions/vices"] = vices_action(
+        arrays["obs/ee_pos"], arrays["obs/ee_quat"], arrays["actions/pose"],
+        arrays["actions/stiffness"],
+    )  # fmt: skip
+
+    last_task_success = False
+    if "task" in colls:
+        task = _sample(
+            colls["task"], grid, store, lambda m: [float(m.success), m.insertion_depth], 2, f64
+        )
+        arrays["task/success"] = task[:, 0] > 0.5
+        arrays["task/insertion_depth"] = task[:, 1].copy()
+        last = store.deserialize_ros1(
+            colls["task"].raws[int(np.argmax(colls["task"].stamps))], colls["task"].conn.msgtype
+        )
+        last_task_success = bool(last.success)
+    if "interface" in colls:
+        st = _sample(
+            colls["interface"],
+            grid,
+            store,
+            lambda m: [
+                m.fsr_translational,
+                m.fsr_rotational,
+                m.scaling,
+                float(m.teleop_enabled),
+                float(m.gripper_closed),
+            ],  # fmt: skip
+            5,
+            f64,
+        )
+        arrays["interface/fsr"] = st[:, :2].astype(np.uint16)
+        arrays["interface/scaling"] = st[:, 2].astype(np.float32)
+        arrays["interface/teleop_enabled"] = st[:, 3] > 0.5
+    success = bool(metadata["success"]) if "success" in metadata else last_task_success
+    arrays["success"] = np.array(success)
+
+    for role in ("wrench", "objects", "static", "wrist"):
+        if role not in colls and (images or role not in ("static", "wrist")):
+            warnings.append(f"{bag.name}: no {STREAMS[role].name} messages; key left out")
+    metadata.update(
+        source_bag=bag.name,
+        rate_hz=rate_hz,
+        clock=clock,
+        recovered=source.recovered,
+        topics={c.conn.topic: len(c.stamps) for c in colls.values()},
+        t_start_ns=int(grid[0]),
+        t_end_ns=int(grid[-1]),
+    )
+    return Demo(demo_name(bag), bag, arrays, metadata, warnings)
