@@ -1,0 +1,572 @@
+"""m5_bridge: the rosserial (protocol v2) host for the M5Stack Core2 handle, over TCP or serial."""
+
+from __future__ import annotations
+
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import rospy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from std_msgs.msg import Bool
+
+from teleimpedance.ros import rosserial_msgs
+from teleimpedance.rosserial import layouts
+from teleimpedance.rosserial.layouts import TopicInfo
+from teleimpedance.rosserial.session import (
+    ACTIVE,
+    PUBLISHER,
+    HostSession,
+    SessionConfig,
+)
+
+_LOGGERS = {
+    layouts.ROSDEBUG: rospy.logdebug,
+    layouts.INFO: rospy.loginfo,
+    layouts.WARN: rospy.logwarn,
+    layouts.ERROR: rospy.logerr,
+    layouts.FATAL: rospy.logfatal,
+}
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """The node's parameters (defaults = config/m5_bridge.yaml, checked by a test)."""
+
+    transport: str = "tcp"
+    port: int = 11411
+    bind: str = ""
+    allowed_addresses: tuple[str, ...] = ()
+    serial_port: str = "/dev/ttyUSB0"
+    baud: int = 115200
+    serial_boot_delay: float = 0.5
+    device_name: str = "m5"
+    max_payload: int = 8192
+    frame_timeout: float = 1.0
+    topic_request_interval: float = 1.5
+    silent_timeout: float = 8.0
+    send_timeout: float = 1.0
+    keepalive_idle: int = 2
+    keepalive_interval: int = 1
+    keepalive_count: int = 3
+    queue_size: int = 1000
+    validate_payloads: bool = True
+    diagnostics_rate: float = 1.0
+
+    @classmethod
+    def from_params(cls) -> BridgeConfig:
+        """Read every ``~`` parameter once; raise ValueError naming the resolved parameter."""
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            default = f.default
+            name = rospy.resolve_name("~" + f.name)
+            value = rospy.get_param(
+                "~" + f.name, list(default) if isinstance(default, tuple) else default
+            )
+            try:
+                if isinstance(default, bool):
+                    if not isinstance(value, bool):
+                        raise TypeError("expected true or false")
+                elif isinstance(default, int):
+                    if isinstance(value, bool) or not isinstance(value, int):
+                        raise TypeError("expected an integer")
+                elif isinstance(default, float):
+                    if isinstance(value, bool) or not isinstance(value, int | float):
+                        raise TypeError("expected a number")
+                    value = float(value)
+                elif isinstance(default, tuple):
+                    if not isinstance(value, list | tuple) or not all(
+                        isinstance(v, str) for v in value
+                    ):
+                        raise TypeError("expected a list of strings")
+                    value = tuple(value)
+                elif isinstance(default, str):
+                    value = "" if value is None else str(value)
+            except TypeError as exc:
+                raise ValueError(f"parameter {name} = {value!r}: {exc}") from None
+            values[f.name] = value
+        config = cls(**values)
+        config.validate()
+        return config
+
+    def validate(self) -> None:
+        def bad(key: str, why: str) -> ValueError:
+            return ValueError(
+                f"parameter {rospy.resolve_name('~' + key)} = {getattr(self, key)!r}: {why}"
+            )
+
+        if self.transport not in ("tcp", "serial"):
+            raise bad("transport", "must be 'tcp' or 'serial'")
+        if not 1 <= self.port <= 65535:
+            raise bad("port", "must be in 1..65535")
+        if not 1 <= self.max_payload <= 65535:
+            raise bad("max_payload", "must be in 1..65535 bytes")
+        for key in ("frame_timeout", "topic_request_interval", "silent_timeout", "send_timeout"):
+            if not getattr(self, key) > 0:
+                raise bad(key, "must be > 0 s")
+        if self.serial_boot_delay < 0:
+            raise bad("serial_boot_delay", "must be >= 0 s")
+        if self.baud <= 0:
+            raise bad("baud", "must be > 0")
+        if self.queue_size < 1:
+            raise bad("queue_size", "must be >= 1")
+        for key in ("keepalive_idle", "keepalive_interval", "keepalive_count"):
+            if getattr(self, key) < 1:
+                raise bad(key, "must be >= 1")
+        if not self.diagnostics_rate > 0:
+            raise bad("diagnostics_rate", "must be > 0 Hz")
+
+    def session_config(self) -> SessionConfig:
+        return SessionConfig(
+            max_payload=self.max_payload,
+            frame_timeout=self.frame_timeout,
+            topic_request_interval=self.topic_request_interval,
+            silent_timeout=self.silent_timeout,
+            name=self.device_name,
+        )
+
+
+class _TcpTransport:
+    def __init__(self, sock: socket.socket, peer: str) -> None:
+        self.sock = sock
+        self.name = f"tcp://{peer}"
+
+    def read(self, timeout: float) -> bytes | None:
+        ready, _, _ = select.select([self.sock], [], [], timeout)
+        if not ready:
+            return b""
+        data = self.sock.recv(65536)
+        return data if data else None
+
+    def write(self, frame: bytes) -> None:
+        self.sock.sendall(frame)
+
+    def close(self) -> None:
+        try:
+            self.sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+        self.sock.close()
+
+
+class _SerialTransport:
+    def __init__(self, port: Any) -> None:
+        self.port = port
+        self.name = f"serial://{port.port}"
+
+    def read(self, timeout: float) -> bytes | None:
+        self.port.timeout = timeout
+        waiting = self.port.in_waiting
+        return self.port.read(max(1, waiting))
+
+    def write(self, frame: bytes) -> None:
+        self.port.write(frame)
+
+    def close(self) -> None:
+        pass  # the serial thread owns the port
+
+
+@dataclass
+class _Link:
+    """One device session on one transport."""
+
+    transport: Any
+    session: HostSession | None = None
+    classes: dict[int, Any] = field(default_factory=dict)  # device publisher id -> genpy class
+    announced: bool = False
+    closed: bool = False
+
+
+class _LinkHandler:
+    """The SessionHandler of one link: forwards to the node."""
+
+    def __init__(self, node: M5Bridge, link: _Link) -> None:
+        self.node = node
+        self.link = link
+
+    def ros_time(self) -> tuple[int, int]:
+        now = rospy.Time.now()
+        return int(now.secs), int(now.nsecs)
+
+    def open_endpoint(self, kind: str, info: TopicInfo) -> str | None:
+        return self.node._open_endpoint(self.link, kind, info)
+
+    def device_data(self, info: TopicInfo, payload: bytes) -> None:
+        self.node._device_data(self.link, info, payload)
+
+    def device_log(self, level: int, text: str) -> None:
+        _LOGGERS.get(level, rospy.loginfo)(f"[{self.node.config.device_name}] {text}")
+
+    def get_param(self, name: str) -> object:
+        return rospy.get_param(name, None)
+
+    def event(self, level: str, text: str) -> None:
+        {"debug": rospy.logdebug, "info": rospy.loginfo, "warn": rospy.logwarn}.get(
+            level, rospy.logerr
+        )(text)
+
+
+class M5Bridge:
+    """rosserial protocol v2 host for one device (the M5Stack Core2 handle, or any ros_lib device).
+
+    Publishers and subscribers are created from the device's TopicInfo with the real genpy
+    classes after an md5 check; time requests are answered at once with ROS time; parameter
+    requests always get an answer; device logs go to rosout prefixed ``[device_name]``; tx-stop is
+    sent once on shutdown. One device at a time: a new connection (allowed by
+    ``~allowed_addresses``) takes over from the current one, so a device that reconnects after a
+    WiFi drop is served at once.
+
+    Subscribed topics:
+        any topic the device declares as subscriber (ours: ``interface/haptic``, std_msgs/Float32),
+        forwarded raw (AnyMsg) when its payload fits the device buffer.
+
+    Published topics:
+        any topic the device declares as publisher (ours: ``interface/state``,
+        teleimpedance_msgs/InterfaceState).
+        ``interface/connected`` (std_msgs/Bool, latched): true once the device announced its
+        topics, false when the session ends (connection closed, silent device, takeover).
+        ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``~diagnostics_rate``): counters.
+
+    Parameters (defaults in config/m5_bridge.yaml):
+        ~transport (str, "tcp"): "tcp" (server) or "serial".
+        ~port (int, 11411): TCP port. ~bind (str, "" = all interfaces): listen address.
+        ~allowed_addresses (list of str, [] = anyone): peer IPs allowed to connect.
+        ~serial_port (str, /dev/ttyUSB0), ~baud (int, 115200),
+        ~serial_boot_delay (float, s, 0.5): wait after opening the port before the topic request.
+        ~device_name (str, "m5"): prefix of device logs and diagnostics name.
+        ~max_payload (int, bytes, 8192): largest device->host payload accepted.
+        ~frame_timeout (float, s, 1.0): per-frame deadline of the parser.
+        ~topic_request_interval (float, s, 1.5): topic request re-sent while no TopicInfo came.
+        ~silent_timeout (float, s, 8.0): no time request for this long ends the session.
+        ~send_timeout (float, s, 1.0): a blocked TCP send for this long ends the session.
+        ~keepalive_idle / ~keepalive_interval (int, s, 2 / 1), ~keepalive_count (int, 3): TCP
+        keepalive.
+        ~queue_size (int, 1000): queue of the publishers created for the device.
+        ~validate_payloads (bool, true): deserialize each device payload once before publishing
+        it (undecodable payloads are counted and dropped).
+        ~diagnostics_rate (float, Hz, 1.0).
+    """
+
+    def __init__(self, config: BridgeConfig) -> None:
+        self.config = config
+        self._lock = threading.RLock()
+        self._link: _Link | None = None
+        self._publishers: dict[str, tuple[str, rospy.Publisher]] = {}
+        self._subscribers: dict[str, tuple[str, rospy.Subscriber]] = {}
+        self._routes: dict[str, tuple[_Link, int, str]] = {}  # ROS topic -> (link, device id, md5)
+        self._totals: dict[str, int] = {}
+        self._extra = {
+            "sessions": 0,
+            "rejected_connections": 0,
+            "payload_errors": 0,
+            "tx_wrong_type": 0,
+        }
+        self._warned: set[str] = set()
+        self._shutdown_done = False
+        self._stop = threading.Event()
+        self._server: socket.socket | None = None
+        self._connected_pub = rospy.Publisher("interface/connected", Bool, queue_size=1, latch=True)
+        self._connected_pub.publish(Bool(False))
+        self._diag_pub = rospy.Publisher("diagnostics", DiagnosticArray, queue_size=5)
+        rospy.on_shutdown(self.shutdown)
+        if config.transport == "tcp":
+            self._server = self._listen()
+            target = self._serve_tcp
+        else:
+            target = self._serve_serial
+        self._thread = threading.Thread(target=target, name="m5_bridge_transport", daemon=True)
+        self._thread.start()
+        self._diag_timer = rospy.Timer(
+            rospy.Duration(1.0 / config.diagnostics_rate), self._publish_diagnostics
+        )
+
+    # -- transports -----------------------------------------------------------------------------
+    def _listen(self) -> socket.socket:
+        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        srv.bind((self.config.bind, self.config.port))
+        srv.listen(4)
+        # Explicit timeout: never inherit rospy's socket.setdefaulttimeout(60).
+        srv.settimeout(0.2)
+        where = self.config.bind or "all interfaces"
+        rospy.loginfo(f"m5_bridge: listening on {where}, TCP port {self.config.port}")
+        return srv
+
+    def _configure_socket(self, conn: socket.socket) -> None:
+        conn.settimeout(self.config.send_timeout)  # sendall bound; reads go through select
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
+        for opt, value in (
+            ("TCP_KEEPIDLE", self.config.keepalive_idle),
+            ("TCP_KEEPINTVL", self.config.keepalive_interval),
+            ("TCP_KEEPCNT", self.config.keepalive_count),
+        ):
+            if hasattr(socket, opt):
+                conn.setsockopt(socket.IPPROTO_TCP, getattr(socket, opt), value)
+
+    def _serve_tcp(self) -> None:
+        assert self._server is not None
+        while not self._stop.is_set():
+            try:
+                conn, addr = self._server.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                if self._stop.is_set():
+                    return
+                time.sleep(0.1)
+                continue
+            peer = f"{addr[0]}:{addr[1]}"
+            if self.config.allowed_addresses and addr[0] not in self.config.allowed_addresses:
+                self._extra["rejected_connections"] += 1
+                rospy.logwarn(
+                    f"m5_bridge: refused connection from {peer} (not in ~allowed_addresses)"
+                )
+                conn.close()
+                continue
+            self._configure_socket(conn)
+            link = _Link(_TcpTransport(conn, peer))
+            threading.Thread(
+                target=self._run_link, args=(link,), name=f"m5_link_{peer}", daemon=True
+            ).start()
+
+    def _serve_serial(self) -> None:
+        import serial
+
+        warned = False
+        while not self._stop.is_set():
+            try:
+                port = serial.Serial(
+                    self.config.serial_port,
+                    self.config.baud,
+                    timeout=0.05,
+                    write_timeout=self.config.send_timeout,
+                )
+            except (serial.SerialException, OSError) as exc:
+                if not warned:
+                    rospy.logwarn(
+                        f"m5_bridge: cannot open {self.config.serial_port}: {exc}; retrying every 1 s"
+                    )
+                    warned = True
+                self._stop.wait(1.0)
+                continue
+            warned = False
+            rospy.loginfo(f"m5_bridge: opened {self.config.serial_port} at {self.config.baud} baud")
+            self._stop.wait(self.config.serial_boot_delay)
+            try:
+                port.reset_input_buffer()
+                while not self._stop.is_set():
+                    link = _Link(_SerialTransport(port))
+                    reason = self._run_link(link)
+                    if reason is not None and reason.startswith("transport error"):
+                        break
+            finally:
+                port.close()
+
+    # -- one session ----------------------------------------------------------------------------
+    def _run_link(self, link: _Link) -> str | None:
+        """Serve one session until it ends; returns the reason."""
+        link.session = HostSession(
+            link.transport.write, _LinkHandler(self, link), self.config.session_config()
+        )
+        with self._lock:
+            old = self._link
+            self._link = link
+            self._extra["sessions"] += 1
+        if old is not None:
+            self._end_link(old, f"replaced by a new connection from {link.transport.name}")
+            if old.announced:
+                self._publish_connected(False)
+        rospy.loginfo(f"m5_bridge: device connected on {link.transport.name}")
+        session = link.session
+        reason: str | None = None
+        try:
+            session.start(time.monotonic())
+            while reason is None and not link.closed and not self._stop.is_set():
+                data = link.transport.read(0.05)
+                now = time.monotonic()
+                if data is None:
+                    reason = "connection closed by the device"
+                    break
+                if data:
+                    session.feed(data, now)
+                if not link.announced and session.state == ACTIVE:
+                    link.announced = True
+                    if self._link is link:
+                        self._publish_connected(True)
+                reason = session.poll(now)
+        except OSError as exc:
+            reason = f"transport error: {exc}"
+        if reason is None:
+            reason = (
+                "bridge shutting down"
+                if self._stop.is_set()
+                else (session.close_reason or "closed")
+            )
+        self._end_link(link, reason)
+        return reason
+
+    def _end_link(self, link: _Link, reason: str) -> None:
+        with self._lock:
+            if link.closed:
+                return
+            link.closed = True
+            assert link.session is not None
+            link.session.close(reason)
+            for topic in [t for t, r in self._routes.items() if r[0] is link]:
+                del self._routes[topic]
+            current = self._link is link
+            if current:
+                self._link = None
+            self._accumulate(link.session)
+        try:
+            link.transport.close()
+        except OSError:
+            pass
+        if current:
+            self._publish_connected(False)
+        rospy.logwarn(f"m5_bridge: session on {link.transport.name} ended: {reason}")
+
+    def _publish_connected(self, value: bool) -> None:
+        try:
+            self._connected_pub.publish(Bool(value))
+        except rospy.ROSException:
+            pass  # shutting down
+
+    def _accumulate(self, session: HostSession) -> None:
+        for key, value in {**session.counters.as_dict(), **session.parser.stats.as_dict()}.items():
+            self._totals[key] = self._totals.get(key, 0) + value
+
+    def counters(self) -> dict[str, int]:
+        """Totals over every session so far, the current one included."""
+        with self._lock:
+            out = dict(self._totals)
+            link = self._link
+            if link is not None and link.session is not None and not link.closed:
+                for key, value in {
+                    **link.session.counters.as_dict(),
+                    **link.session.parser.stats.as_dict(),
+                }.items():
+                    out[key] = out.get(key, 0) + value
+            out.update(self._extra)
+            return out
+
+    # -- endpoints ------------------------------------------------------------------------------
+    def _open_endpoint(self, link: _Link, kind: str, info: TopicInfo) -> str | None:
+        cls, reason = rosserial_msgs.check_topic_type(info.message_type, info.md5sum)
+        if cls is None:
+            return reason
+        topic = info.topic_name
+        with self._lock:
+            if kind == PUBLISHER:
+                entry = self._publishers.get(topic)
+                if entry is None or entry[0] != info.message_type:
+                    if entry is not None:
+                        entry[1].unregister()
+                    pub = rospy.Publisher(topic, cls, queue_size=self.config.queue_size)
+                    self._publishers[topic] = (info.message_type, pub)
+                link.classes[info.topic_id] = cls
+            else:
+                entry = self._subscribers.get(topic)
+                if entry is None or entry[0] != info.message_type:
+                    if entry is not None:
+                        entry[1].unregister()
+                    sub = rospy.Subscriber(
+                        topic,
+                        rospy.AnyMsg,
+                        self._ros_message,
+                        callback_args=topic,
+                        queue_size=10,
+                        tcp_nodelay=True,
+                    )
+                    self._subscribers[topic] = (info.message_type, sub)
+                self._routes[topic] = (link, info.topic_id, info.md5sum)
+        return None
+
+    def _device_data(self, link: _Link, info: TopicInfo, payload: bytes) -> None:
+        cls = link.classes.get(info.topic_id)
+        entry = self._publishers.get(info.topic_name)
+        if cls is None or entry is None:
+            return
+        if self.config.validate_payloads:
+            error = rosserial_msgs.validate_payload(cls, payload)
+            if error is not None:
+                self._extra["payload_errors"] += 1
+                self._warn_once(
+                    f"payload:{info.topic_name}",
+                    f"m5_bridge: undecodable {info.message_type} payload on {info.topic_name}: "
+                    f"{error} (dropped; further ones only counted)",
+                )
+                return
+        entry[1].publish(rosserial_msgs.raw_message(cls, payload))
+
+    def _ros_message(self, msg: rospy.AnyMsg, topic: str) -> None:
+        route = self._routes.get(topic)
+        if route is None:
+            return
+        link, topic_id, md5 = route
+        header = getattr(msg, "_connection_header", None) or {}
+        sender_md5 = header.get("md5sum", md5)
+        if sender_md5 not in (md5, "*"):
+            self._extra["tx_wrong_type"] += 1
+            self._warn_once(
+                f"type:{topic}",
+                f"m5_bridge: {topic}: a publisher of type {header.get('type')} (md5 {sender_md5}) "
+                "does not match what the device expects; its messages are dropped",
+            )
+            return
+        if link.session is not None:
+            link.session.send_data(topic_id, msg._buff)
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            rospy.logwarn(text)
+
+    # -- diagnostics and shutdown ---------------------------------------------------------------
+    def _publish_diagnostics(self, _event: Any = None) -> None:
+        link = self._link
+        status = DiagnosticStatus()
+        status.name = f"m5_bridge: {self.config.device_name}"
+        status.hardware_id = link.transport.name if link is not None else ""
+        if link is None:
+            status.level, status.message = DiagnosticStatus.WARN, "no device connected"
+        elif link.session is not None and link.session.state == ACTIVE:
+            status.level, status.message = DiagnosticStatus.OK, "connected"
+        else:
+            status.level, status.message = DiagnosticStatus.WARN, "negotiating"
+        status.values = [KeyValue(k, str(v)) for k, v in sorted(self.counters().items())]
+        msg = DiagnosticArray()
+        msg.header.stamp = rospy.Time.now()
+        msg.status = [status]
+        try:
+            self._diag_pub.publish(msg)
+        except rospy.ROSException:
+            pass
+
+    def shutdown(self) -> None:
+        """tx-stop to the device (once), then close everything."""
+        if self._shutdown_done:
+            return
+        self._shutdown_done = True
+        self._stop.set()
+        link = self._link
+        if link is not None and link.session is not None:
+            link.session.stop()
+            self._end_link(link, "bridge shutting down")
+        if self._server is not None:
+            self._server.close()
+
+
+def main() -> None:
+    rospy.init_node("m5_bridge")
+    try:
+        config = BridgeConfig.from_params()
+    except ValueError as exc:
+        rospy.logfatal(str(exc))
+        raise SystemExit(2) from None
+    M5Bridge(config)
+    rospy.spin()
