@@ -33,7 +33,7 @@ for name in sys.argv[2:]:
 def core_modules() -> list[str]:
     names = ["teleimpedance"]
     for info in pkgutil.walk_packages([str(SRC / "teleimpedance")], prefix="teleimpedance."):
-        if not info.name.startswith(ROS_ONLY):
+        if not any(info.name == p or info.name.startswith(p + ".") for p in ROS_ONLY):
             names.append(info.name)
     return names
 
