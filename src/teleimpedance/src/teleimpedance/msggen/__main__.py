@@ -1,0 +1,9 @@
+"""``python -m teleimpedance.msggen``: see :mod:`teleimpedance.msggen.cli`."""
+
+from __future__ import annotations
+
+import sys
+
+from teleimpedance.msggen.cli import main
+
+sys.exit(main())
