@@ -260,7 +260,8 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
     # A service endpoint and a v1 frame: rejected cleanly, reported once, session survives.
     service = TopicInfo(150, "dev/srv", "std_srvs/Trigger", "1" * 32, 512)
     dev.raw(codec.encode_frame(codec.ID_SERVICE_SERVER, service.encode()))
-    dev.raw(b"\xff\xff\x7d\x00\x02\x00ab\x00")
+    for _ in range(3):
+        dev.raw(b"\xff\xff\x7d\x00\x02\x00ab\x00")
     wait_for(lambda: "service endpoints are not supported" in bridge.log_text(), 5.0)
     wait_for(lambda: "protocol v1" in bridge.log_text(), 5.0)
     dev.call(dev.node.publish, 0, _string_payload("still alive"))

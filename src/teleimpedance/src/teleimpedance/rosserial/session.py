@@ -30,6 +30,7 @@ ACTIVE = "active"
 CLOSED = "closed"
 
 PUBLISHER = "publisher"
+V1_REPORT_THRESHOLD = 3
 SUBSCRIBER = "subscriber"
 
 # Ids the host may send to besides the device's subscribers.
@@ -255,7 +256,9 @@ class HostSession:
             return None
 
     def _check_version(self) -> None:
-        if not self._v1_reported and self.parser.stats.v1_frames:
+        # A real v1 device repeats itself (time requests, announcements); one 0xFF 0xFF pair can
+        # be line noise, so report from the third one on.
+        if not self._v1_reported and self.parser.stats.v1_frames >= V1_REPORT_THRESHOLD:
             self._v1_reported = True
             self.handler.event(
                 "error",
