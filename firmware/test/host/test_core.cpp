@@ -3,8 +3,9 @@
 //   test_core [--vectors FILE] [FILTER]
 //
 // FILE holds the shared frame vectors, one per line, converted from tests/data/*.json by the
-// Python test:  "encode ID PAYLOAD_HEX FRAME_HEX"  and  "stream STREAM_HEX ID:PAYLOAD_HEX;..."
-// ("-" for an empty payload or no frame).
+// Python test:  "encode ID PAYLOAD_HEX FRAME_HEX", "invalid FRAME_HEX" (must yield no frame),
+// "stream STREAM_HEX ID:PAYLOAD_HEX;..." and "roundtrip pkg/Type PAYLOAD_HEX" (decodes with the
+// generated code and re-encodes to the same bytes); "-" for an empty payload or no frame.
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -14,6 +15,7 @@
 
 #include "fake_hardware.h"
 #include "minitest.h"
+#include "rosserial_msgs/Log.h"
 #include "rosserial_msgs/TopicInfo.h"
 #include "std_msgs/Float32.h"
 #include "std_msgs/Time.h"
@@ -807,6 +809,23 @@ TEST(haptic_auto_off_after_timeout_and_on_stop) {
 
 static std::string g_vectors;
 
+template <typename Msg>
+static bool roundtrips(const Bytes& payload) {
+  Msg msg;
+  if (!rosmsg::decode(msg, payload.data(), payload.size())) return false;
+  return encoded(msg) == payload;
+}
+
+static int roundtripVector(const std::string& type, const Bytes& payload) {
+  if (type == "std_msgs/Time") return roundtrips<std_msgs::Time>(payload);
+  if (type == "std_msgs/Float32") return roundtrips<std_msgs::Float32>(payload);
+  if (type == "rosserial_msgs/TopicInfo") return roundtrips<rosserial_msgs::TopicInfo>(payload);
+  if (type == "rosserial_msgs/Log") return roundtrips<rosserial_msgs::Log>(payload);
+  if (type == "teleimpedance_msgs/InterfaceState")
+    return roundtrips<teleimpedance_msgs::InterfaceState>(payload);
+  return -1;  // a type the firmware does not carry
+}
+
 TEST(shared_vectors) {
   if (g_vectors.empty()) return;
   std::ifstream in(g_vectors);
@@ -828,6 +847,19 @@ TEST(shared_vectors) {
       const auto frames = parseAll(expected, true);
       if (frames.size() != 1 || frames[0].id != id || frames[0].payload != payload)
         minitest::fail(__FILE__, __LINE__, "decode of encode vector: " + line.substr(0, 80));
+      ++n;
+    } else if (kind == "invalid") {
+      std::string frame_hex;
+      ss >> frame_hex;
+      for (bool bytewise : {false, true})
+        if (!parseAll(hex(frame_hex), bytewise).empty())
+          minitest::fail(__FILE__, __LINE__, "invalid vector gave a frame: " + line.substr(0, 80));
+      ++n;
+    } else if (kind == "roundtrip") {
+      std::string type, payload_hex;
+      ss >> type >> payload_hex;
+      const int r = roundtripVector(type, payload_hex == "-" ? Bytes() : hex(payload_hex));
+      if (r != 1) minitest::fail(__FILE__, __LINE__, "roundtrip vector: " + line.substr(0, 80));
       ++n;
     } else if (kind == "stream") {
       std::string stream_hex, expect;

@@ -22,16 +22,16 @@ struct Point {
     return 24;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(x);
-    w.put(y);
-    w.put(z);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(x);
+    rosmsg_w.put(y);
+    rosmsg_w.put(z);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(x);
-    r.get(y);
-    r.get(z);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(x);
+    rosmsg_r.get(y);
+    rosmsg_r.get(z);
   }
 };
 

@@ -20,20 +20,20 @@ struct Pose {
   geometry_msgs::Quaternion orientation;
 
   size_t serializedSize() const {
-    size_t n = 0;
-    n += position.serializedSize();
-    n += orientation.serializedSize();
-    return n;
+    size_t rosmsg_size = 0;
+    rosmsg_size += position.serializedSize();
+    rosmsg_size += orientation.serializedSize();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    position.serialize(w);
-    orientation.serialize(w);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    position.serialize(rosmsg_w);
+    orientation.serialize(rosmsg_w);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    position.deserialize(r);
-    orientation.deserialize(r);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    position.deserialize(rosmsg_r);
+    orientation.deserialize(rosmsg_r);
   }
 };
 

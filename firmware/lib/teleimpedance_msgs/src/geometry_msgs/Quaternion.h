@@ -23,18 +23,18 @@ struct Quaternion {
     return 32;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(x);
-    w.put(y);
-    w.put(z);
-    w.put(w);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(x);
+    rosmsg_w.put(y);
+    rosmsg_w.put(z);
+    rosmsg_w.put(w);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(x);
-    r.get(y);
-    r.get(z);
-    r.get(w);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(x);
+    rosmsg_r.get(y);
+    rosmsg_r.get(z);
+    rosmsg_r.get(w);
   }
 };
 

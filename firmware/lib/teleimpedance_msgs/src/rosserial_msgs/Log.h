@@ -23,19 +23,19 @@ struct Log {
   rosmsg::String msg;
 
   size_t serializedSize() const {
-    size_t n = 5;
-    n += msg.size();
-    return n;
+    size_t rosmsg_size = 5;
+    rosmsg_size += msg.size();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(level);
-    w.put(msg);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(level);
+    rosmsg_w.put(msg);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(level);
-    r.get(msg);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(level);
+    rosmsg_r.get(msg);
   }
 };
 

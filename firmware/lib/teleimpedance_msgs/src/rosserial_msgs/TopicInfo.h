@@ -29,27 +29,27 @@ struct TopicInfo {
   int32_t buffer_size = 0;
 
   size_t serializedSize() const {
-    size_t n = 18;
-    n += topic_name.size();
-    n += message_type.size();
-    n += md5sum.size();
-    return n;
+    size_t rosmsg_size = 18;
+    rosmsg_size += topic_name.size();
+    rosmsg_size += message_type.size();
+    rosmsg_size += md5sum.size();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(topic_id);
-    w.put(topic_name);
-    w.put(message_type);
-    w.put(md5sum);
-    w.put(buffer_size);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(topic_id);
+    rosmsg_w.put(topic_name);
+    rosmsg_w.put(message_type);
+    rosmsg_w.put(md5sum);
+    rosmsg_w.put(buffer_size);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(topic_id);
-    r.get(topic_name);
-    r.get(message_type);
-    r.get(md5sum);
-    r.get(buffer_size);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(topic_id);
+    rosmsg_r.get(topic_name);
+    rosmsg_r.get(message_type);
+    rosmsg_r.get(md5sum);
+    rosmsg_r.get(buffer_size);
   }
 };
 

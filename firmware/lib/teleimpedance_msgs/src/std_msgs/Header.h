@@ -19,21 +19,21 @@ struct Header {
   rosmsg::String frame_id;
 
   size_t serializedSize() const {
-    size_t n = 16;
-    n += frame_id.size();
-    return n;
+    size_t rosmsg_size = 16;
+    rosmsg_size += frame_id.size();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(seq);
-    w.put(stamp);
-    w.put(frame_id);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(seq);
+    rosmsg_w.put(stamp);
+    rosmsg_w.put(frame_id);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(seq);
-    r.get(stamp);
-    r.get(frame_id);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(seq);
+    rosmsg_r.get(stamp);
+    rosmsg_r.get(frame_id);
   }
 };
 

@@ -20,12 +20,12 @@ struct Time {
     return 8;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    w.put(data);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    rosmsg_w.put(data);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    r.get(data);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    rosmsg_r.get(data);
   }
 };
 

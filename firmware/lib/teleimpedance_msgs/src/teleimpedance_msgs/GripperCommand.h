@@ -21,23 +21,23 @@ struct GripperCommand {
   double force = 0.0;
 
   size_t serializedSize() const {
-    size_t n = 17;
-    n += header.serializedSize();
-    return n;
+    size_t rosmsg_size = 17;
+    rosmsg_size += header.serializedSize();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    header.serialize(w);
-    w.put(closed);
-    w.put(width);
-    w.put(force);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    header.serialize(rosmsg_w);
+    rosmsg_w.put(closed);
+    rosmsg_w.put(width);
+    rosmsg_w.put(force);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    header.deserialize(r);
-    r.get(closed);
-    r.get(width);
-    r.get(force);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    header.deserialize(rosmsg_r);
+    rosmsg_r.get(closed);
+    rosmsg_r.get(width);
+    rosmsg_r.get(force);
   }
 };
 

@@ -22,24 +22,24 @@ struct ImpedanceCommand {
   std::array<double, 6> damping{};
 
   size_t serializedSize() const {
-    size_t n = 96;
-    n += header.serializedSize();
-    n += pose.serializedSize();
-    return n;
+    size_t rosmsg_size = 96;
+    rosmsg_size += header.serializedSize();
+    rosmsg_size += pose.serializedSize();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    header.serialize(w);
-    pose.serialize(w);
-    for (const auto& v : stiffness) w.put(v);
-    for (const auto& v : damping) w.put(v);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    header.serialize(rosmsg_w);
+    pose.serialize(rosmsg_w);
+    for (const auto& rosmsg_e : stiffness) rosmsg_w.put(rosmsg_e);
+    for (const auto& rosmsg_e : damping) rosmsg_w.put(rosmsg_e);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    header.deserialize(r);
-    pose.deserialize(r);
-    for (auto& v : stiffness) r.get(v);
-    for (auto& v : damping) r.get(v);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    header.deserialize(rosmsg_r);
+    pose.deserialize(rosmsg_r);
+    for (auto& rosmsg_e : stiffness) rosmsg_r.get(rosmsg_e);
+    for (auto& rosmsg_e : damping) rosmsg_r.get(rosmsg_e);
   }
 };
 

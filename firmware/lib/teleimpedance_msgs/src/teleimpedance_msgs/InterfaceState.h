@@ -25,31 +25,31 @@ struct InterfaceState {
   float battery = 0.0f;
 
   size_t serializedSize() const {
-    size_t n = 18;
-    n += header.serializedSize();
-    return n;
+    size_t rosmsg_size = 18;
+    rosmsg_size += header.serializedSize();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    header.serialize(w);
-    w.put(fsr_translational);
-    w.put(fsr_rotational);
-    w.put(scaling);
-    w.put(teleop_enabled);
-    w.put(gripper_closed);
-    w.put(seq);
-    w.put(battery);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    header.serialize(rosmsg_w);
+    rosmsg_w.put(fsr_translational);
+    rosmsg_w.put(fsr_rotational);
+    rosmsg_w.put(scaling);
+    rosmsg_w.put(teleop_enabled);
+    rosmsg_w.put(gripper_closed);
+    rosmsg_w.put(seq);
+    rosmsg_w.put(battery);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    header.deserialize(r);
-    r.get(fsr_translational);
-    r.get(fsr_rotational);
-    r.get(scaling);
-    r.get(teleop_enabled);
-    r.get(gripper_closed);
-    r.get(seq);
-    r.get(battery);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    header.deserialize(rosmsg_r);
+    rosmsg_r.get(fsr_translational);
+    rosmsg_r.get(fsr_rotational);
+    rosmsg_r.get(scaling);
+    rosmsg_r.get(teleop_enabled);
+    rosmsg_r.get(gripper_closed);
+    rosmsg_r.get(seq);
+    rosmsg_r.get(battery);
   }
 };
 

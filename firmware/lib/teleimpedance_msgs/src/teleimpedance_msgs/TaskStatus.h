@@ -23,28 +23,28 @@ struct TaskStatus {
   bool success = false;
 
   size_t serializedSize() const {
-    size_t n = 22;
-    n += header.serializedSize();
-    n += phase.size();
-    return n;
+    size_t rosmsg_size = 22;
+    rosmsg_size += header.serializedSize();
+    rosmsg_size += phase.size();
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    header.serialize(w);
-    w.put(phase);
-    w.put(insertion_depth);
-    w.put(lateral_error);
-    w.put(peg_grasped);
-    w.put(success);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    header.serialize(rosmsg_w);
+    rosmsg_w.put(phase);
+    rosmsg_w.put(insertion_depth);
+    rosmsg_w.put(lateral_error);
+    rosmsg_w.put(peg_grasped);
+    rosmsg_w.put(success);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    header.deserialize(r);
-    r.get(phase);
-    r.get(insertion_depth);
-    r.get(lateral_error);
-    r.get(peg_grasped);
-    r.get(success);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    header.deserialize(rosmsg_r);
+    rosmsg_r.get(phase);
+    rosmsg_r.get(insertion_depth);
+    rosmsg_r.get(lateral_error);
+    rosmsg_r.get(peg_grasped);
+    rosmsg_r.get(success);
   }
 };
 

@@ -25,43 +25,43 @@ struct TrackingStatus {
   float processing_time = 0.0f;
 
   size_t serializedSize() const {
-    size_t n = 19;
-    n += header.serializedSize();
-    n += static_cast<size_t>(marker_ids.size()) * 4;
-    n += static_cast<size_t>(weights.size()) * 4;
-    return n;
+    size_t rosmsg_size = 19;
+    rosmsg_size += header.serializedSize();
+    rosmsg_size += static_cast<size_t>(marker_ids.size()) * 4;
+    rosmsg_size += static_cast<size_t>(weights.size()) * 4;
+    return rosmsg_size;
   }
 
-  void serialize(rosmsg::Writer& w) const {
-    header.serialize(w);
-    w.put(markers_detected);
-    w.put(markers_used);
-    w.put(marker_ids.size());
-    for (const auto& v : marker_ids) w.put(v);
-    w.put(weights.size());
-    for (const auto& v : weights) w.put(v);
-    w.put(reprojection_error);
-    w.put(valid);
-    w.put(processing_time);
+  void serialize(rosmsg::Writer& rosmsg_w) const {
+    header.serialize(rosmsg_w);
+    rosmsg_w.put(markers_detected);
+    rosmsg_w.put(markers_used);
+    rosmsg_w.put(marker_ids.size());
+    for (const auto& rosmsg_e : marker_ids) rosmsg_w.put(rosmsg_e);
+    rosmsg_w.put(weights.size());
+    for (const auto& rosmsg_e : weights) rosmsg_w.put(rosmsg_e);
+    rosmsg_w.put(reprojection_error);
+    rosmsg_w.put(valid);
+    rosmsg_w.put(processing_time);
   }
 
-  void deserialize(rosmsg::Reader& r) {
-    header.deserialize(r);
-    r.get(markers_detected);
-    r.get(markers_used);
+  void deserialize(rosmsg::Reader& rosmsg_r) {
+    header.deserialize(rosmsg_r);
+    rosmsg_r.get(markers_detected);
+    rosmsg_r.get(markers_used);
     {
-      const uint32_t count = r.count(16, 4);
-      marker_ids.resize(count);
-      for (uint32_t i = 0; i < count; ++i) r.get(marker_ids[i]);
+      const uint32_t rosmsg_count = rosmsg_r.count(16, 4);
+      marker_ids.resize(rosmsg_count);
+      for (uint32_t rosmsg_i = 0; rosmsg_i < rosmsg_count; ++rosmsg_i) rosmsg_r.get(marker_ids[rosmsg_i]);
     }
     {
-      const uint32_t count = r.count(16, 4);
-      weights.resize(count);
-      for (uint32_t i = 0; i < count; ++i) r.get(weights[i]);
+      const uint32_t rosmsg_count = rosmsg_r.count(16, 4);
+      weights.resize(rosmsg_count);
+      for (uint32_t rosmsg_i = 0; rosmsg_i < rosmsg_count; ++rosmsg_i) rosmsg_r.get(weights[rosmsg_i]);
     }
-    r.get(reprojection_error);
-    r.get(valid);
-    r.get(processing_time);
+    rosmsg_r.get(reprojection_error);
+    rosmsg_r.get(valid);
+    rosmsg_r.get(processing_time);
   }
 };
 

@@ -19,7 +19,12 @@ from teleimpedance.msggen.cpp import GENERATED_MARK, generate
 from teleimpedance.msggen.spec import MsgError, MsgRegistry
 
 #: Extra types the firmware uses besides every teleimpedance_msgs message.
-EXTRA_TYPES = ("std_msgs/Float32", "std_msgs/Time", "rosserial_msgs/TopicInfo", "rosserial_msgs/Log")
+EXTRA_TYPES = (
+    "std_msgs/Float32",
+    "std_msgs/Time",
+    "rosserial_msgs/TopicInfo",
+    "rosserial_msgs/Log",
+)
 #: Capacity of variable-length arrays in the generated code [elements].
 DEFAULT_CAPACITY = 16
 _OWN_MSGS = Path(__file__).resolve().parent / "msg"
