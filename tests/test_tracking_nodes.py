@@ -1,0 +1,166 @@
+"""Tracking nodes under a real roscore: virtual_webcam -> aruco_tracker -> interface/pose, TF,
+the tracking status, and the webcam node's error for a missing device."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rosharness import ROOT, wait_for
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.tracking.params import dataclass_defaults
+from teleimpedance.tracking.tracker import DetectorSettings, RigidSettings, TrackerConfig
+
+CONFIG = ROOT / "src" / "teleimpedance" / "config"
+
+
+def _yaml(name: str) -> dict:
+    return yaml.safe_load((CONFIG / name).read_text())
+
+
+def test_node_yaml_files_match_the_code_defaults():
+    from teleimpedance.nodes import aruco_tracker, virtual_webcam, webcam
+
+    tracker = _yaml("aruco_tracker.yaml")
+    for cls in (TrackerConfig, DetectorSettings, RigidSettings):
+        for key, value in dataclass_defaults(cls).items():
+            assert key in tracker, f"aruco_tracker.yaml lacks {key}"
+            assert (
+                tracker[key] == pytest.approx(value)
+                if isinstance(value, float)
+                else tracker[key] == value
+            ), key
+    for key, value in aruco_tracker.NODE_DEFAULTS.items():
+        assert key in tracker
+        if value != "":
+            assert tracker[key] == value, key
+    for module, name in ((virtual_webcam, "virtual_webcam.yaml"), (webcam, "webcam.yaml")):
+        data = _yaml(name)
+        for key, value in module.DEFAULTS.items():
+            assert key in data, f"{name} lacks {key}"
+            if not (isinstance(value, str) and value == "" and "$(find" in str(data[key])):
+                assert data[key] == value, f"{name}: {key}"
+
+
+@pytest.mark.integration
+def test_virtual_webcam_to_tracker_publishes_the_hand_pose_at_camera_rate(start_node, test_node):
+    import rospy
+    import tf2_ros
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import Image
+
+    from teleimpedance_msgs.msg import TrackingStatus
+
+    ns = "/trk_chain"
+    remap = {
+        "operator/hand_pose": f"{ns}/operator/hand_pose",
+        "camera/image_raw": f"{ns}/camera/image_raw",
+        "camera/camera_info": f"{ns}/camera/camera_info",
+        "interface/pose": f"{ns}/interface/pose",
+        "interface/tracking": f"{ns}/interface/tracking",
+        "interface/debug_image": f"{ns}/interface/debug_image",
+    }
+    cube = str(CONFIG / "cube.yaml")
+    extr = str(CONFIG / "camera_extrinsics.yaml")
+    cam = start_node(
+        "virtual_webcam",
+        name="trk_virtual_webcam",
+        params={"rate": 20.0, "cube_file": cube, "extrinsics_file": extr},
+        remap=remap,
+    )
+    trk = start_node(
+        "aruco_tracker",
+        name="trk_aruco_tracker",
+        params={"cube_file": cube, "extrinsics_file": extr},
+        remap=remap,
+    )
+    poses: list[tuple[float, PoseStamped]] = []
+    statuses: list[TrackingStatus] = []
+    images: list[Image] = []
+    lock = threading.Lock()
+
+    def on_pose(msg: PoseStamped) -> None:
+        with lock:
+            poses.append((time.monotonic(), msg))
+
+    def on_status(msg: TrackingStatus) -> None:
+        with lock:
+            statuses.append(msg)
+
+    subs = [
+        rospy.Subscriber(f"{ns}/interface/pose", PoseStamped, on_pose),
+        rospy.Subscriber(f"{ns}/interface/tracking", TrackingStatus, on_status),
+        rospy.Subscriber(f"{ns}/camera/image_raw", Image, lambda m: images.append(m), queue_size=1),
+    ]
+    pub = rospy.Publisher(f"{ns}/operator/hand_pose", PoseStamped, queue_size=5)
+    buffer = tf2_ros.Buffer()
+    listener = tf2_ros.TransformListener(buffer)
+    try:
+        # Before any hand pose the camera shows no cube: statuses arrive, invalid, no pose.
+        wait_for(lambda: len(statuses) >= 3 or not trk.alive() or not cam.alive(), 30.0)
+        assert trk.alive(), trk.log_text()[-2000:]
+        assert cam.alive(), cam.log_text()[-2000:]
+        with lock:
+            assert not any(s.valid for s in statuses)
+            assert not poses
+        R = Rotation.from_euler("xyz", [5, -10, 35], degrees=True)
+        target = np.array([0.03, -0.02, 0.01])
+        msg = PoseStamped()
+        msg.header.frame_id = "human_world"
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = target
+        q = R.as_quat()
+        (
+            msg.pose.orientation.x,
+            msg.pose.orientation.y,
+            msg.pose.orientation.z,
+            msg.pose.orientation.w,
+        ) = q
+        stamps = []
+        deadline = time.monotonic() + 4.0
+        while time.monotonic() < deadline:
+            msg.header.stamp = rospy.Time.now()
+            stamps.append(msg.header.stamp)
+            pub.publish(msg)
+            time.sleep(0.05)
+        with lock:
+            got = list(poses)
+            valid = [s for s in statuses if s.valid]
+        assert len(got) >= 20, trk.log_text()[-2000:]
+        # Camera rate: about 20 Hz over the last 2 s.
+        recent = [t for t, _ in got if t > got[-1][0] - 2.0]
+        assert 28 <= len(recent) <= 44
+        last = got[-1][1]
+        assert last.header.frame_id == "human_world"
+        p = np.array([last.pose.position.x, last.pose.position.y, last.pose.position.z])
+        o = last.pose.orientation
+        err_deg = np.degrees((Rotation.from_quat([o.x, o.y, o.z, o.w]) * R.inv()).magnitude())
+        assert np.linalg.norm(p - target) < 0.003
+        assert err_deg < 2.0
+        # Poses carry the stamp of the hand pose that was rendered (a frame rendered again after
+        # the hand poses stopped carries the render time instead).
+        sent = set(stamps)
+        during = [m for _, m in got if m.header.stamp <= stamps[-1]]
+        assert sum(m.header.stamp in sent for m in during) >= 0.7 * len(during)
+        assert valid and valid[-1].markers_used >= 1
+        assert abs(sum(valid[-1].weights) - 1.0) < 1e-4
+        tf = buffer.lookup_transform("human_world", "interface", rospy.Time(0), rospy.Duration(2.0))
+        assert abs(tf.transform.translation.x - target[0]) < 0.003
+    finally:
+        for sub in subs:
+            sub.unregister()
+        pub.unregister()
+        del listener
+
+
+@pytest.mark.integration
+def test_webcam_reports_a_missing_device_clearly(start_node, test_node):
+    proc = start_node("webcam", name="trk_webcam_missing", params={"device": "/dev/video97"})
+    wait_for(lambda: not proc.alive(), 20.0)
+    assert proc.process.returncode != 0
+    log = proc.log_text()
+    assert "/dev/video97" in log and "does not exist" in log
+    assert "trk_webcam_missing/device" in log
