@@ -74,6 +74,8 @@ void uiThread(SharedState* shared, InterfaceInputs initial) {
   UiConfig ui_config;
   ui_config.initial_slider = in.scaling;
   UiStateMachine ui(UiLayout(), ui_config);
+  auto sync_ui = [&]() { ui.setState(UiState{in.gripper_closed, in.teleop_enabled, in.scaling}); };
+  sync_ui();
   const auto t0 = std::chrono::steady_clock::now();
   auto ms = [&]() {
     return static_cast<uint32_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
@@ -117,6 +119,7 @@ void uiThread(SharedState* shared, InterfaceInputs initial) {
     } else if (!cmd.empty()) {
       say("error unknown command: " + cmd);
     }
+    if (!ui_event) sync_ui();  // a direct command changed the state the UI toggles from
     if (ui_event) {
       in.gripper_closed = ui.state().gripper_closed;
       in.teleop_enabled = ui.state().teleop_enabled;

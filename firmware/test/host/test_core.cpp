@@ -413,7 +413,7 @@ TEST(session_publishes_state_at_100_hz_once_configured) {
     ok = ok && rosmsg::decode(s, f.payload.data(), f.payload.size());
     ok = ok && s.seq == expect_seq++ && s.fsr_translational == 1234 && s.fsr_rotational == 4095 &&
          s.scaling == 0.25f && s.teleop_enabled && s.gripper_closed && s.battery == 3.9f &&
-         s.header.frame_id.equals("interface");
+         s.header.frame_id.equals("m5");
   }
   CHECK(ok);
 }
@@ -755,6 +755,19 @@ TEST(ui_slider_drag_capture_and_detent) {
   // a press on empty space captures nothing
   CHECK(!ui.update(true, 300, 5, 4000));
   CHECK(ui.captured() == Widget::kNone);
+}
+
+TEST(ui_set_state_is_the_base_of_the_next_toggle) {
+  UiStateMachine ui;
+  ui.setState(UiState{true, false, 1.7f});
+  CHECK(ui.state().gripper_closed);
+  CHECK_NEAR(ui.state().slider, 1.0, 0.0);
+  ui.setState(UiState{true, false, std::nanf("")});
+  CHECK_NEAR(ui.state().slider, 0.0, 0.0);
+  const Rect t = ui.layout().teleop;
+  ui.update(true, t.x + 5, t.y + 5, 1000);
+  CHECK(ui.update(false, 0, 0, 1100));
+  CHECK(ui.state().gripper_closed && ui.state().teleop_enabled);
 }
 
 TEST(ui_bars_and_status) {

@@ -66,7 +66,7 @@ struct DeviceConfig {
   uint32_t publish_period_ms = 10;  // InterfaceState period (100 Hz) [ms]
   const char* state_topic = "interface/state";
   const char* haptic_topic = "interface/haptic";
-  const char* frame_id = "interface";
+  const char* frame_id = "m5";  // InterfaceState header frame_id (as virtual_m5)
   SessionConfig session;
 };
 

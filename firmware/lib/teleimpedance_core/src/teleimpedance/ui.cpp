@@ -35,6 +35,12 @@ bool UiStateMachine::setSlider(int x) {
   return true;
 }
 
+void UiStateMachine::setState(const UiState& state) {
+  state_ = state;
+  state_.slider = sliderPositionFromTouch(0, 0, 1);  // 0
+  if (state.slider >= 0.0f) state_.slider = state.slider > 1.0f ? 1.0f : state.slider;
+}
+
 bool UiStateMachine::disableTeleop() {
   if (!state_.teleop_enabled) return false;
   state_.teleop_enabled = false;

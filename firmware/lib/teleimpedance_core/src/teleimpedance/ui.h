@@ -62,6 +62,10 @@ class UiStateMachine {
   /// commanded state changed (redraw and publish).
   bool update(bool touching, int x, int y, uint32_t now_ms);
 
+  /// Sets the commanded state (e.g. restored at boot, or set by a serial command); the slider is
+  /// clamped to [0, 1].
+  void setState(const UiState& state);
+
   /// Forces teleop off (e.g. the link dropped: the operator must switch it on again).
   bool disableTeleop();
 
