@@ -195,7 +195,12 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
         "m5_bridge",
         name="m5_bridge",
         args=[f"__ns:={ns}"],
-        params={"port": port, "silent_timeout": 1.5, "device_name": "dev"},
+        params={
+            "port": port,
+            "silent_timeout": 1.5,
+            "device_name": "dev",
+            "allowed_addresses": ["127.0.0.1"],
+        },
     )
     connected = Collector(f"{ns}/interface/connected", Bool)
     chatter = Collector(f"{ns}/dev/chatter", String)
@@ -268,6 +273,29 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
     wait_for(lambda: chatter.msgs[-1].data == "still alive", 5.0)
     assert connected.msgs[-1].data
 
+    # Allowlist: a peer from another address is refused; the session goes on.
+    stranger = socket.socket()
+    stranger.bind(("127.0.0.2", 0))
+    stranger.settimeout(3.0)
+    stranger.connect(("127.0.0.1", port))
+    assert stranger.recv(16) == b""
+    stranger.close()
+    wait_for(lambda: "refused connection from 127.0.0.2" in bridge.log_text(), 5.0)
+    assert connected.msgs[-1].data
+
+    # Takeover: the same device reconnects while its old connection still looks alive.
+    old = dev
+    old.paused.set()
+    dev = ScriptedDevice(factory, sock=wait_for(lambda: _try_connect(port), 5.0))
+    wait_for(lambda: dev.node.counters.topic_requests >= 1 and dev.node.configured, 10.0)
+    old.thread.join(5.0)
+    assert not old.thread.is_alive(), "the replaced connection must be closed by the bridge"
+    wait_for(lambda: connected.msgs[-1].data, 5.0)
+    dev.call(dev.node.publish, 0, _string_payload("new session"))
+    wait_for(lambda: chatter.msgs[-1].data == "new session", 5.0)
+    assert "replaced by a new connection" in bridge.log_text()
+    old.close()
+
     # Silent device (socket open, no more time requests): the session ends after ~1.5 s.
     dev.paused.set()
     t0 = time.monotonic()
@@ -296,7 +324,7 @@ def test_serial_path_over_pty(test_node, start_node):
     master, slave = pty.openpty()
     tty.setraw(slave)
     tty.setraw(master)
-    start_node(
+    bridge = start_node(
         "m5_bridge",
         name="m5_bridge",
         args=[f"__ns:={ns}"],
@@ -339,6 +367,11 @@ def test_serial_path_over_pty(test_node, start_node):
     wait_for(arrived, 10.0, interval=0.1)
     assert struct.unpack("<f", haptics[0])[0] == 0.5
     assert dev.node.counters.time_replies >= 1 and dev.node.synced_once
+    # Shutdown sends tx-stop exactly once; the device stops publishing.
+    bridge.stop()
+    wait_for(lambda: dev.node.counters.tx_stops >= 1, 5.0)
+    time.sleep(0.2)
+    assert dev.node.counters.tx_stops == 1 and not dev.node.configured
     dev.close()
     os.close(slave)
     os.close(master)
