@@ -19,7 +19,9 @@
 #include "rosserial_msgs/TopicInfo.h"
 #include "std_msgs/Float32.h"
 #include "std_msgs/Time.h"
+#include "teleimpedance/console.h"
 #include "teleimpedance/device.h"
+#include "teleimpedance/handle_ui.h"
 #include "teleimpedance/frame_codec.h"
 #include "teleimpedance/fsr_filter.h"
 #include "teleimpedance/haptic.h"
@@ -816,6 +818,102 @@ TEST(haptic_auto_off_after_timeout_and_on_stop) {
   CHECK_NEAR(h.intensity(0x00000010u), 0.8, 1e-6);
   h.stop();
   CHECK_NEAR(h.intensity(0x00000010u), 0.0, 0.0);
+}
+
+// ------------------------------------------------------------------------- UI task
+
+TEST(handle_ui_tick_filters_fsr_drives_haptic_and_drops_teleop_with_the_link) {
+  SharedState shared;
+  HandleUi ui(shared);
+  uint16_t t[16], r[16];
+  for (int i = 0; i < 16; ++i) {
+    t[i] = 1000;
+    r[i] = 3000;
+  }
+  UiReadings in;
+  in.fsr_translational = t;
+  in.n_translational = 16;
+  in.fsr_rotational = r;
+  in.n_rotational = 16;
+  in.battery = 4.0f;
+  in.now_ms = 10;
+  in.wifi_up = false;
+  UiActions a = ui.tick(in);
+  CHECK(ui.link() == LinkStatus::kNoWifi);
+  InterfaceInputs got = shared.inputs();
+  CHECK_EQ(got.fsr_translational, 1000);
+  CHECK_EQ(got.fsr_rotational, 3000);
+  CHECK(got.battery == 4.0f);
+  CHECK_NEAR(got.scaling, ui.ui().unityPosition(), 1e-6);
+  // tap teleop on
+  const Rect tb = ui.ui().layout().teleop;
+  in.wifi_up = true;
+  in.touching = true;
+  in.x = tb.x + 5;
+  in.y = tb.y + 5;
+  in.now_ms = 100;
+  ui.tick(in);
+  in.touching = false;
+  in.now_ms = 200;
+  a = ui.tick(in);
+  CHECK(a.redraw);
+  CHECK(shared.inputs().teleop_enabled);
+  // a haptic message arrives: the motor runs, then stops by itself
+  LinkSnapshot link;
+  link.connected = link.configured = link.synced = true;
+  link.haptic = 1.0f;
+  link.haptic_count = 1;
+  shared.setLink(link);
+  in.now_ms = 300;
+  a = ui.tick(in);
+  CHECK_EQ(a.vibration, 255);
+  CHECK(ui.link() == LinkStatus::kSynced);
+  in.now_ms = 900;
+  CHECK_EQ(ui.tick(in).vibration, 0);
+  // the link drops: teleop off, no vibration, status shown
+  link.haptic_count = 2;
+  shared.setLink(link);
+  in.now_ms = 1000;
+  CHECK_EQ(ui.tick(in).vibration, 255);
+  link.connected = link.configured = link.synced = false;
+  link.disconnects = 1;
+  shared.setLink(link);
+  in.now_ms = 1010;
+  a = ui.tick(in);
+  CHECK_EQ(a.vibration, 0);
+  CHECK(a.redraw);
+  CHECK(!shared.inputs().teleop_enabled);
+  CHECK(ui.link() == LinkStatus::kConnecting);
+}
+
+TEST(console_settings_commands) {
+  Settings s;
+  CHECK(!s.complete());
+  CHECK(handleConsoleLine("wifi lab-net secret pass 1", s).action == ConsoleAction::kSaved);
+  CHECK(std::string(s.ssid) == "lab-net");
+  CHECK(std::string(s.password) == "secret pass 1");
+  CHECK(handleConsoleLine("host 192.0.2.7", s).action == ConsoleAction::kSaved);
+  CHECK_EQ(s.port, 11411);
+  CHECK(handleConsoleLine("host ros-pc.local 12000\r", s).action == ConsoleAction::kSaved);
+  CHECK(std::string(s.host) == "ros-pc.local");
+  CHECK_EQ(s.port, 12000);
+  CHECK(s.complete());
+  CHECK(handleConsoleLine("host x 70000", s).action == ConsoleAction::kError);
+  CHECK_EQ(s.port, 12000);  // unchanged on error
+  CHECK(handleConsoleLine("scaling 0.25 4 geometric", s).action == ConsoleAction::kSaved);
+  CHECK(s.scaling.map == ScalingMap::kGeometric);
+  CHECK_NEAR(s.scaling.max, 4.0, 1e-6);
+  CHECK(handleConsoleLine("scaling 2 1", s).action == ConsoleAction::kError);
+  const ConsoleReply show = handleConsoleLine("show", s);
+  CHECK(show.action == ConsoleAction::kShow);
+  CHECK(std::strstr(show.text, "secret") == nullptr);
+  CHECK(std::strstr(show.text, "****") != nullptr);
+  CHECK(handleConsoleLine("wifi", s).action == ConsoleAction::kError);
+  CHECK(handleConsoleLine("wifi averyveryveryveryveryverylongssid1 x", s).action == ConsoleAction::kError);
+  CHECK(std::string(s.ssid) == "lab-net");
+  CHECK(handleConsoleLine("   ", s).action == ConsoleAction::kNone);
+  CHECK(handleConsoleLine("frobnicate", s).action == ConsoleAction::kError);
+  CHECK(handleConsoleLine("reboot", s).action == ConsoleAction::kReboot);
 }
 
 // ------------------------------------------------------------------------- shared vectors
