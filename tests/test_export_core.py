@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from teleimpedance.export import synth
-from teleimpedance.export.core import ConvertError, convert, hold_runs
+from teleimpedance.export.core import ConvertError, HoldSampler, convert
 from teleimpedance.export.msgdefs import MSG_DEFINITIONS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,17 +101,20 @@ def test_zero_order_hold_is_exact_rosbags_writer(tmp_path, compression):
     np.testing.assert_array_equal(a["actions/vices"][:, 6:], a["actions/stiffness"])
 
 
+def hold(stamps: list[int], grid: list[int]) -> tuple[list[int], int]:
+    sampler = HoldSampler(np.array(grid), (), np.int64, lambda raw: int(raw), default=-1)
+    for i, st in enumerate(stamps):
+        sampler.push(st, str(i).encode())
+    return sampler.finish().tolist(), sampler.out_of_order
+
+
 def test_no_future_leakage_at_exact_and_off_grid_times():
-    stamps = [100, 200, 300]
-    runs = hold_runs(stamps, np.array([50, 100, 199, 200, 250, 300, 1000]))
     # 50 is before any message; 100 holds message 0 (stamp <= t); 199 still 0; 200 -> 1 ...
-    assert runs == [(0, 1, 3), (1, 3, 5), (2, 5, 7)]
-    # out of order stamps: the largest stamp <= t wins, ties go to the last received
-    assert hold_runs([100, 300, 200, 200], np.array([150, 250, 350])) == [
-        (0, 0, 1),
-        (3, 1, 2),
-        (1, 2, 3),
-    ]
+    assert hold([100, 200, 300], [50, 100, 199, 200, 250, 300, 1000]) == ([-1, 0, 0, 1, 1, 2, 2], 0)
+    # equal stamps: the last received wins
+    assert hold([100, 200, 200], [150, 200, 250]) == ([0, 2, 2], 0)
+    # a message older than its predecessor is skipped (and counted), never held
+    assert hold([100, 300, 200, 400], [150, 250, 350, 450]) == ([0, 0, 1, 3], 1)
 
 
 def test_receive_clock_uses_bag_times(tmp_path):

@@ -64,6 +64,10 @@ class BagSource:
         """Yield ``(connection id, receive time ns, raw bytes)`` in bag order."""
         raise NotImplementedError
 
+    def edges(self, connection_id: int) -> tuple[tuple[int, bytes], tuple[int, bytes]] | None:
+        """``((t, raw), (t, raw))`` of the first and last message of a connection (bag order)."""
+        raise NotImplementedError
+
     def close(self) -> None:
         """Release the file."""
 
@@ -101,6 +105,16 @@ class IndexedBag(BagSource):
             return
         for conn, stamp, raw in self._reader.messages(connections=wanted):
             yield conn.id, stamp, raw
+
+    def edges(self, connection_id: int) -> tuple[tuple[int, bytes], tuple[int, bytes]] | None:
+        index = self._reader.indexes.get(connection_id) or []
+        if not index:
+            return None
+        conn = next(c for c in self._reader.connections if c.id == connection_id)
+        t0, t1 = index[0].time, index[-1].time
+        first = next(iter(self._reader.messages([conn], start=t0, stop=t0 + 1)))
+        *_, last = self._reader.messages([conn], start=t1, stop=t1 + 1)
+        return (first[1], first[2]), (last[1], last[2])
 
     def close(self) -> None:
         if self._reader.bio is not None:
@@ -233,6 +247,16 @@ class ScannedBag(BagSource):
         for cid, stamp, index, start, end in self._msgs:
             if cid in connection_ids:
                 yield cid, stamp, bytes(self._chunks[index][start:end])
+
+    def edges(self, connection_id: int) -> tuple[tuple[int, bytes], tuple[int, bytes]] | None:
+        mine = [m for m in self._msgs if m[0] == connection_id]
+        if not mine:
+            return None
+        a, b = mine[0], mine[-1]
+        return (
+            (a[1], bytes(self._chunks[a[2]][a[3] : a[4]])),
+            (b[1], bytes(self._chunks[b[2]][b[3] : b[4]])),
+        )
 
     def close(self) -> None:
         self._chunks = []

@@ -205,7 +205,7 @@ def _run(
 ) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
-    show = False if args.no_progress else None  # None: tqdm turns itself off without a TTY
+    show = True if args.no_progress else None  # None: tqdm turns itself off without a TTY
     total = None if args.no_progress else _message_total(bags)
     bag_bar = tqdm(total=len(bags), unit="bag", desc="bags", disable=show, file=sys.stderr)
     msg_bar = tqdm(total=total, unit="msg", desc="messages", disable=show, file=sys.stderr)

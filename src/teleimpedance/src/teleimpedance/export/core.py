@@ -150,49 +150,80 @@ def _typestore(conns: Sequence[BagConnection]) -> Any:
     return store
 
 
-@dataclass
-class _Collected:
-    conn: BagConnection
-    stamps: list[int] = field(default_factory=list)
-    raws: list[bytes] = field(default_factory=list)
+class HoldSampler:
+    """Zero-order hold of one stream onto a known grid, fed message by message (streaming).
+
+    Sample ``k`` holds the last message with stamp ``<= grid[k]`` (of equal stamps, the last
+    received); samples before the first message keep ``default``. A message is deserialised only
+    when it is held by at least one sample, and written straight into the output array, so the
+    export keeps one message per stream in memory, not the bag. A message whose stamp is older
+    than the one before it on the same topic is skipped and counted in :attr:`out_of_order`.
+
+    Args:
+        grid: Sample times, increasing [ns].
+        shape: Shape of one sample.
+        dtype: Output dtype.
+        decode: Raw bytes -> one sample's value (deserialise and extract).
+        default: Value before the first message.
+    """
+
+    def __init__(
+        self,
+        grid: np.ndarray,
+        shape: tuple[int, ...],
+        dtype: Any,
+        decode: Callable[[bytes], Any],
+        default: Any = 0,
+    ) -> None:
+        self.grid = grid
+        if default == 0:
+            self.out = np.zeros((len(grid), *shape), dtype=dtype)
+        else:
+            self.out = np.full((len(grid), *shape), default, dtype=dtype)
+        self.decode = decode
+        self.count = 0
+        self.out_of_order = 0
+        self.last_raw: bytes | None = None
+        self._next = 0
+        self._stamp: int | None = None
+
+    def push(self, stamp: int, raw: bytes) -> None:
+        """Feed the next message of the stream (bag order)."""
+        self.count += 1
+        if self._stamp is not None:
+            if stamp < self._stamp:
+                self.out_of_order += 1
+                return
+            self._assign_until(stamp)
+        else:
+            self._next = int(np.searchsorted(self.grid, stamp, side="left"))
+        self.last_raw, self._stamp = raw, stamp
+
+    def _assign_until(self, stamp: int | None) -> None:
+        end = len(self.grid) if stamp is None else int(np.searchsorted(self.grid, stamp, "left"))
+        if end > self._next and self.last_raw is not None:
+            self.out[self._next : end] = self.decode(self.last_raw)
+            self._next = end
+
+    def finish(self) -> np.ndarray:
+        """Hold the last message to the end of the grid; returns the samples."""
+        self._assign_until(None)
+        return self.out
 
 
-def _collect(
-    source: BagSource,
-    chosen: dict[str, BagConnection],
-    meta_conn: BagConnection | None,
-    clock: str,
-    progress: ProgressFn | None,
-) -> tuple[dict[str, _Collected], list[bytes]]:
-    by_id = {c.id: (role, _Collected(c)) for role, c in chosen.items()}
-    header = {c.id: (clock == "header" and _has_header(c)) for c in chosen.values()}
-    metadata_raws: list[bytes] = []
-    ids = set(by_id)
-    if meta_conn is not None:
-        ids.add(meta_conn.id)
+def _stamp_fn(conn: BagConnection, clock: str) -> Callable[[int, bytes], int]:
+    """(receive time, raw) -> the message's time on the export's clock [ns]."""
+    if clock != "header" or not _has_header(conn):
+        return lambda t, raw: t
     unpack = struct.Struct("<II").unpack_from
-    pending = 0
-    for cid, t_ns, raw in source.messages(ids):
-        pending += 1
-        if pending == 4096:
-            if progress is not None:
-                progress(pending)
-            pending = 0
-        item = by_id.get(cid)
-        if item is None:
-            metadata_raws.append(raw)
-            continue
-        stamp = t_ns
-        if header[cid] and len(raw) >= 12:
-            secs, nsecs = unpack(raw, 4)
-            if secs or nsecs:
-                stamp = secs * 1_000_000_000 + nsecs
-        coll = item[1]
-        coll.stamps.append(stamp)
-        coll.raws.append(raw)
-    if progress is not None and pending:
-        progress(pending)
-    return {role: coll for role, coll in by_id.values()}, metadata_raws
+
+    def stamp(t: int, raw: bytes) -> int:
+        if len(raw) < 12:
+            return t
+        secs, nsecs = unpack(raw, 4)
+        return secs * 1_000_000_000 + nsecs if (secs or nsecs) else t
+
+    return stamp
 
 
 def _pose7(p: Any) -> list[float]:
@@ -250,62 +281,13 @@ def _image(msg: Any, bag: str) -> np.ndarray:
     return img[:, :, :3]
 
 
-def _grid(colls: dict[str, _Collected], rate_hz: float, bag: str) -> np.ndarray:
-    cont = [r for r in colls if STREAMS[r].continuous and colls[r].stamps]
-    t_start = max(min(colls[r].stamps) for r in cont)
-    t_end = min(max(colls[r].stamps) for r in cont)
+def _grid(t_start: int, t_end: int, rate_hz: float, bag: str) -> np.ndarray:
     if t_end < t_start:
         raise ConvertError(f"{bag}: the recorded streams do not overlap in time")
     n = int(np.floor((t_end - t_start) * rate_hz / 1e9 + 1e-9)) + 1
     offsets = np.rint(np.arange(n, dtype=np.float64) * (1e9 / rate_hz)).astype(np.int64)
     grid = np.int64(t_start) + offsets
     return grid[grid <= t_end]
-
-
-def hold_runs(stamps: Sequence[int], grid: np.ndarray) -> list[tuple[int, int, int]]:
-    """Zero-order hold as runs: ``(message index, first sample, end sample)``.
-
-    Sample ``k`` holds the message with the largest stamp ``<= grid[k]`` (of equal stamps, the
-    last received); samples before the first message are in no run.
-
-    Args:
-        stamps: Message stamps in received order [ns].
-        grid: Sample times, increasing [ns].
-
-    Returns:
-        Runs covering the held samples, in time order; indices are into ``stamps``.
-    """
-    s = np.asarray(stamps, dtype=np.int64)
-    order = np.argsort(s, kind="stable")
-    pos = np.searchsorted(s[order], grid, side="right") - 1
-    if len(pos) == 0:
-        return []
-    starts = np.concatenate(([0], np.flatnonzero(np.diff(pos)) + 1))
-    ends = np.concatenate((starts[1:], [len(pos)]))
-    return [
-        (int(order[pos[a]]), int(a), int(b))
-        for a, b in zip(starts, ends, strict=True)
-        if pos[a] >= 0
-    ]
-
-
-def _sample(
-    coll: _Collected,
-    grid: np.ndarray,
-    store: Any,
-    extract: Callable[[Any], Any],
-    width: int | tuple[int, ...],
-    dtype: Any,
-    default: Any = 0,
-) -> np.ndarray:
-    shape = (len(grid), *((width,) if isinstance(width, int) else width))
-    out = np.empty(shape, dtype=dtype)
-    out[...] = default
-    msgtype = coll.conn.msgtype
-    deserialize = store.deserialize_ros1
-    for index, a, b in hold_runs(coll.stamps, grid):
-        out[a:b] = extract(deserialize(coll.raws[index], msgtype))
-    return out
 
 
 def _quat_ok(q: np.ndarray) -> np.ndarray:
@@ -386,6 +368,39 @@ def convert(
             raise ConvertError(f"{bag}: {type(err).__name__}: {err}") from None
 
 
+def _extractors(bag: str) -> dict[str, tuple[Callable[[Any], Any], tuple[int, ...], Any]]:
+    """Per role: message -> flat sample, sample shape, dtype (images get their shape later)."""
+
+    def objects(m: Any) -> list[float]:
+        if len(m.poses) < 2:
+            raise ConvertError(f"{bag}: sim/objects needs 2 poses (peg, hole)")
+        return _pose7(m.poses[0]) + _pose7(m.poses[1])
+
+    f64 = np.float64
+    return {
+        "ee_pose": (lambda m: _pose7(m.pose), (7,), f64),
+        "joint_states": (_JointExtractor(), (16,), f64),
+        "wrench": (
+            lambda m: [m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
+                       m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z],
+            (6,), f64,
+        ),
+        "objects": (objects, (14,), f64),
+        "command": (
+            lambda m: _pose7(m.pose) + list(m.stiffness) + list(m.damping), (19,), f64
+        ),
+        "gripper": (lambda m: [float(m.closed), m.width], (2,), f64),
+        "task": (lambda m: [float(m.success), m.insertion_depth], (2,), f64),
+        "interface": (
+            lambda m: [m.fsr_translational, m.fsr_rotational, m.scaling,
+                       float(m.teleop_enabled), float(m.gripper_closed)],
+            (5,), f64,
+        ),
+        "static": (lambda m: _image(m, bag), (), np.uint8),
+        "wrist": (lambda m: _image(m, bag), (), np.uint8),
+    }  # fmt: skip
+
+
 def _convert_open(
     source: BagSource,
     bag: Path,
@@ -414,78 +429,87 @@ def _convert_open(
     if missing:
         raise ConvertError(f"{bag}: no messages on required topic(s) {', '.join(missing)}")
     store = _typestore([*chosen.values(), *([meta_conn] if meta_conn else [])])
-    colls, meta_raws = _collect(source, chosen, meta_conn, clock, progress)
-    missing = [STREAMS[r].name for r in STREAMS if STREAMS[r].required and not colls[r].stamps]
-    if missing:
-        raise ConvertError(f"{bag}: no messages on required topic(s) {', '.join(missing)}")
+    deserialize = store.deserialize_ros1
+    stamp_of = {role: _stamp_fn(conn, clock) for role, conn in chosen.items()}
+
+    # The grid from the first and last message of each continuous stream (read via the index).
+    edges: dict[str, tuple[tuple[int, bytes], tuple[int, bytes]]] = {}
+    for role, conn in chosen.items():
+        e = source.edges(conn.id)
+        if e is None:
+            raise ConvertError(f"{bag}: no messages on {conn.topic}")
+        edges[role] = e
+    cont = [r for r in chosen if STREAMS[r].continuous]
+    t_start = max(stamp_of[r](*edges[r][0]) for r in cont)
+    t_end = min(stamp_of[r](*edges[r][1]) for r in cont)
+    grid = _grid(t_start, t_end, rate_hz, bag.name)
+
+    ex = _extractors(bag.name)
+    samplers: dict[int, tuple[str, HoldSampler, Callable[[int, bytes], int]]] = {}
+    for role, conn in chosen.items():
+        extract, shape, dtype = ex[role]
+        msgtype = conn.msgtype
+        if role in ("static", "wrist"):
+            shape = _image(deserialize(edges[role][0][1], msgtype), bag.name).shape
+
+        def decode(raw: bytes, extract: Any = extract, msgtype: str = msgtype) -> Any:
+            return extract(deserialize(raw, msgtype))
+
+        samplers[conn.id] = (role, HoldSampler(grid, shape, dtype, decode), stamp_of[role])
+
+    meta_raws: list[bytes] = []
+    ids = set(samplers) | ({meta_conn.id} if meta_conn is not None else set())
+    pending = 0
+    for cid, t_ns, raw in source.messages(ids):
+        pending += 1
+        if pending == 4096:
+            if progress is not None:
+                progress(pending)
+            pending = 0
+        item = samplers.get(cid)
+        if item is None:
+            meta_raws.append(raw)
+            continue
+        item[1].push(item[2](t_ns, raw), raw)
+    if progress is not None and pending:
+        progress(pending)
 
     metadata: dict[str, Any] = {}
     for raw in meta_raws:
-        text = store.deserialize_ros1(raw, "std_msgs/msg/String").data
+        text = deserialize(raw, "std_msgs/msg/String").data
         try:
             metadata.update(json.loads(text))
         except json.JSONDecodeError:
             warnings.append(f"{bag.name}: a {METADATA_TOPIC} message is not JSON; ignored")
 
-    grid = _grid(colls, rate_hz, bag.name)
+    out = {role: smp.finish() for role, smp, _ in samplers.values()}
+    for role, smp, _ in samplers.values():
+        if smp.out_of_order:
+            warnings.append(
+                f"{bag.name}: {smp.out_of_order} {chosen[role].topic} messages older than their "
+                "predecessor were skipped"
+            )
     arrays: dict[str, np.ndarray] = {"time": grid}
-    f64 = np.float64
-
-    ee = _sample(colls["ee_pose"], grid, store, lambda m: _pose7(m.pose), 7, f64)
-    arrays["obs/ee_pos"] = ee[:, :3].copy()
-    arrays["obs/ee_quat"] = ee[:, 3:].copy()
-    js = _sample(colls["joint_states"], grid, store, _JointExtractor(), 16, f64)
+    arrays["obs/ee_pos"] = out["ee_pose"][:, :3].copy()
+    arrays["obs/ee_quat"] = out["ee_pose"][:, 3:].copy()
+    js = out["joint_states"]
     arrays["obs/joint_pos"] = js[:, :7].copy()
     arrays["obs/joint_vel"] = js[:, 7:14].copy()
     arrays["obs/gripper"] = js[:, 14:16].copy()
-    if "wrench" in colls:
-        arrays["obs/wrench"] = _sample(
-            colls["wrench"],
-            grid,
-            store,
-            lambda m: [
-                m.wrench.force.x,
-                m.wrench.force.y,
-                m.wrench.force.z,
-                m.wrench.torque.x,
-                m.wrench.torque.y,
-                m.wrench.torque.z,
-            ],  # fmt: skip
-            6,
-            f64,
-        )
+    if "wrench" in out:
+        arrays["obs/wrench"] = out["wrench"]
     for cam in ("static", "wrist"):
-        if cam not in colls:
-            continue
-        first = store.deserialize_ros1(colls[cam].raws[0], colls[cam].conn.msgtype)
-        shape = _image(first, bag.name).shape
-        arrays[f"obs/images/{cam}"] = _sample(
-            colls[cam], grid, store, lambda m: _image(m, bag.name), shape, np.uint8
-        )
-    if "objects" in colls:
-
-        def objects(m: Any) -> list[float]:
-            if len(m.poses) < 2:
-                raise ConvertError(f"{bag}: sim/objects needs 2 poses (peg, hole)")
-            return _pose7(m.poses[0]) + _pose7(m.poses[1])
-
-        obj = _sample(colls["objects"], grid, store, objects, 14, f64)
-        arrays["obs/peg_pose"] = obj[:, :7].copy()
-        arrays["obs/hole_pose"] = obj[:, 7:].copy()
-
-    cmd = _sample(
-        colls["command"],
-        grid,
-        store,
-        lambda m: _pose7(m.pose) + list(m.stiffness) + list(m.damping),
-        19,
-        f64,
-    )
+        if cam in out:
+            arrays[f"obs/images/{cam}"] = out[cam]
+    if "objects" in out:
+        arrays["obs/peg_pose"] = out["objects"][:, :7].copy()
+        arrays["obs/hole_pose"] = out["objects"][:, 7:].copy()
+    cmd = out["command"]
     arrays["actions/pose"] = cmd[:, :7].copy()
     arrays["actions/stiffness"] = cmd[:, 7:13].copy()
     arrays["actions/damping"] = cmd[:, 13:19].copy()
-    if "gripper" in colls:
-        grip = _sample(colls["gripper"], grid, store, lambda m: [float(m.closed), m.width], 2, f64)
+    if "gripper" in out:
+        grip = out["gripper"]
     else:
         grip = np.zeros((len(grid), 2))
         warnings.append(f"{bag.name}: no teleop/gripper messages; actions/gripper is 0 (open)")
@@ -497,46 +521,31 @@ def _convert_open(
     )  # fmt: skip
 
     last_task_success = False
-    if "task" in colls:
-        task = _sample(
-            colls["task"], grid, store, lambda m: [float(m.success), m.insertion_depth], 2, f64
-        )
-        arrays["task/success"] = task[:, 0] > 0.5
-        arrays["task/insertion_depth"] = task[:, 1].copy()
-        last = store.deserialize_ros1(
-            colls["task"].raws[int(np.argmax(colls["task"].stamps))], colls["task"].conn.msgtype
-        )
-        last_task_success = bool(last.success)
-    if "interface" in colls:
-        st = _sample(
-            colls["interface"],
-            grid,
-            store,
-            lambda m: [
-                m.fsr_translational,
-                m.fsr_rotational,
-                m.scaling,
-                float(m.teleop_enabled),
-                float(m.gripper_closed),
-            ],  # fmt: skip
-            5,
-            f64,
-        )
+    if "task" in out:
+        arrays["task/success"] = out["task"][:, 0] > 0.5
+        arrays["task/insertion_depth"] = out["task"][:, 1].copy()
+        last_raw = samplers[chosen["task"].id][1].last_raw
+        assert last_raw is not None
+        last_task_success = bool(deserialize(last_raw, chosen["task"].msgtype).success)
+    if "interface" in out:
+        st = out["interface"]
         arrays["interface/fsr"] = st[:, :2].astype(np.uint16)
         arrays["interface/scaling"] = st[:, 2].astype(np.float32)
         arrays["interface/teleop_enabled"] = st[:, 3] > 0.5
-    success = bool(metadata["success"]) if "success" in metadata else last_task_success
+    success = (
+        bool(metadata["success"]) if metadata.get("success") is not None else last_task_success
+    )
     arrays["success"] = np.array(success)
 
     for role in ("wrench", "objects", "static", "wrist"):
-        if role not in colls and (images or role not in ("static", "wrist")):
+        if role not in out and (images or role not in ("static", "wrist")):
             warnings.append(f"{bag.name}: no {STREAMS[role].name} messages; key left out")
     metadata.update(
         source_bag=bag.name,
         rate_hz=rate_hz,
         clock=clock,
         recovered=source.recovered,
-        topics={c.conn.topic: len(c.stamps) for c in colls.values()},
+        topics={chosen[r].topic: smp.count for r, smp, _ in samplers.values()},
         t_start_ns=int(grid[0]),
         t_end_ns=int(grid[-1]),
     )
