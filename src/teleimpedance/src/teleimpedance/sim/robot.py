@@ -167,8 +167,14 @@ class SimRobot:
         self.reset(seed)
 
     # ------------------------------------------------------------------ setup
-    def reset(self, seed: int | None = None) -> None:
-        """Rebuild the scene (robot in the ready posture, objects at their start poses), time 0."""
+    def reset(self, seed: int | None = None, keep_time: bool = False) -> None:
+        """Rebuild the scene (robot in the ready posture, objects at their start poses).
+
+        Args:
+            seed: start-pose seed (None or < 0: nominal poses).
+            keep_time: continue the clock (a ROS clock never goes back); else time restarts at 0.
+        """
+        self._t0 = getattr(self, "time", 0.0) if keep_time else 0.0
         b = self.bullet
         b.resetSimulation()
         b.setGravity(0.0, 0.0, self.cfg.gravity)
@@ -189,7 +195,7 @@ class SimRobot:
             (link, b.getDynamicsInfo(h.robot, link)[0]) for link in (h.hand_link, *h.finger_joints)
         ]
         self.ee_mass = float(sum(m for _, m in self._ee_masses))
-        self.time = 0.0
+        self.time = self._t0
         self.steps = 0
         self._read_state()
         # Command state: hold the start pose with the default gains until a command arrives.
@@ -435,8 +441,8 @@ class SimRobot:
                     h.robot, h.hand_link, self.ext_wrench_applied[3:].tolist(), pybullet.WORLD_FRAME
                 )
             b.stepSimulation()
-            self.time = (self.steps + 1) * self.dt
             self.steps += 1
+            self.time = self._t0 + self.steps * self.dt
             self._read_state()
             self._estimate_wrench()
 

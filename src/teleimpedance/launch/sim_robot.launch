@@ -1,0 +1,27 @@
+<launch>
+  <!-- The simulated Panda (pybullet, 1 kHz, headless) with the peg-in-hole scene, its
+       robot_state_publisher (TF from joint_states) and, optionally, the simulated cameras. -->
+  <arg name="real_time" default="true"
+       doc="true: pace the simulation to the wall clock (a human in the loop); false: as fast as possible"/>
+  <arg name="seed" default="-1" doc="start-pose randomisation seed; -1 = the nominal poses of the config"/>
+  <arg name="cameras" default="true" doc="also start the simulated static and wrist cameras"/>
+  <arg name="config" default="$(find teleimpedance)/config/sim_robot.yaml"
+       doc="YAML with the sim_robot parameters (scene, controller, gripper, safety)"/>
+  <arg name="use_sim_time" default="true" doc="set /use_sim_time (sim_robot publishes /clock)"/>
+
+  <param name="/use_sim_time" value="$(arg use_sim_time)"/>
+  <!-- Also set by the node at start-up; here so robot_state_publisher finds it at once. -->
+  <param name="robot_description" command="python3 -m teleimpedance.sim.urdf"/>
+
+  <node name="sim_robot" pkg="teleimpedance" type="sim_robot" output="screen" required="true">
+    <rosparam command="load" file="$(arg config)" subst_value="true"/>
+    <param name="real_time" value="$(arg real_time)"/>
+    <param name="seed" value="$(arg seed)"/>
+  </node>
+
+  <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher">
+    <param name="publish_frequency" value="50.0"/>
+  </node>
+
+  <include if="$(arg cameras)" file="$(find teleimpedance)/launch/sim_cameras.launch"/>
+</launch>
