@@ -44,8 +44,11 @@ min_marker_length_ratio: 0.04   # ArUco3: smallest marker side as a fraction of 
 
 # Rigid solver
 max_candidates: 3               # distinct initial poses refined by Levenberg-Marquardt [1]
+refine_ratio: 3.0               # only initial poses with RMS <= ratio * best + refine_px are refined [1] ...
+refine_px: 2.0                  # ... [px]
 ambiguity_ratio: 1.5            # candidates with RMS <= ratio * best + ambiguity_px are a tie [1] ...
 ambiguity_px: 0.3               # ... [px]; ties are broken by visibility, then by the last pose
 visibility_alpha: 0.45          # a face facing the camera more than this (cos of the view angle) should be detected [1]
 marker_outlier_px: 3.0          # a marker missing the joint pose by more (RMS) is dropped [px]
 min_alpha: 0.3                  # a marker seen more edge-on than this (cos of the view angle, joint pose) is dropped when better ones are seen [1]
+max_marker_error: 1.5           # a marker whose own IPPE fit leaves more RMS error is no image of a square (corner merged with the background): dropped [px]

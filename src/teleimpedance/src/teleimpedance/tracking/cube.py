@@ -47,11 +47,11 @@ class CubeFace:
 
     marker_id: int
     T_AI: np.ndarray
+    T_IA: np.ndarray = field(init=False, repr=False, compare=False)
 
-    @property
-    def T_IA(self) -> np.ndarray:
-        """Pose of the marker in the interface frame."""
-        return invert_T(self.T_AI)
+    def __post_init__(self) -> None:
+        # Pose of the marker in the interface frame (cached: used every frame).
+        object.__setattr__(self, "T_IA", invert_T(self.T_AI))
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ class CubeModel:
 
 def build_cube(
     marker_length: float = 0.045,
-    cube_size: float = 0.055,
+    cube_size: float = 0.06,
     interface_offset: float = 0.09,
     ids: Sequence[int] = (0, 1, 2, 3, 4),
     dictionary: str = "DICT_4X4_50",

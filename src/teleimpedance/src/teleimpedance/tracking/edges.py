@@ -37,63 +37,77 @@ def refine_corners_by_edges(
     Returns:
         (4, 2) float64 corners [px].
     """
-    c = np.asarray(corners, dtype=np.float64).reshape(4, 2)
-    side = np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)
-    if side.min() < min_side:
-        return c
+    c = np.asarray(corners, dtype=np.float64).reshape(1, 4, 2)
+    return refine_markers_by_edges(gray, c, samples, margin, max_shift, min_side)[0]
+
+
+def refine_markers_by_edges(
+    gray: np.ndarray,
+    corners: np.ndarray,
+    samples: int = 10,
+    margin: float = 0.2,
+    max_shift: float = 4.0,
+    min_side: float = 12.0,
+) -> np.ndarray:
+    """:func:`refine_corners_by_edges` for M markers at once: (M, 4, 2) in, (M, 4, 2) out."""
+    c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    m = c.shape[0]
+    if m == 0:
+        return c.copy()
+    b = np.roll(c, -1, axis=1)
+    vec = b - c
+    side = np.linalg.norm(vec, axis=2)  # (M, 4)
+    d = vec / np.maximum(side, 1e-9)[..., None]
+    n = np.stack([d[..., 1], -d[..., 0]], axis=2)  # outward normal for clockwise corners
     # Profile half-length per side: well inside the one-cell black border and the white margin
     # outside it, whose thickness across a side follows the length of the neighbouring sides.
-    across = np.minimum(np.roll(side, 1), np.roll(side, -1))
-    half = np.clip(across / 12.0, 1.0, 4.0)
+    across = np.minimum(np.roll(side, 1, axis=1), np.roll(side, -1, axis=1))
+    half = np.clip(across / 12.0, 1.0, 4.0)  # (M, 4)
     steps = 17
     unit = np.linspace(-1.0, 1.0, steps)
     t = np.linspace(margin, 1.0 - margin, samples)
-    a = c
-    b = np.roll(c, -1, axis=0)
-    d = (b - a) / side[:, None]
-    n = np.stack([d[:, 1], -d[:, 0]], axis=1)  # outward normal for clockwise corners
-    offsets = half[:, None] * unit[None, :]  # (4, O)
-    base = a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]  # (4, S, 2)
-    pts = base[:, :, None, :] + n[:, None, None, :] * offsets[:, None, :, None]  # (4,S,O,2)
-    map_x = pts[..., 0].reshape(4 * samples, -1).astype(np.float32)
-    map_y = pts[..., 1].reshape(4 * samples, -1).astype(np.float32)
+    base = c[:, :, None, :] + vec[:, :, None, :] * t[None, None, :, None]  # (M, 4, S, 2)
+    off = half[..., None] * unit  # (M, 4, O)
+    pts = base[:, :, :, None, :] + n[:, :, None, None, :] * off[:, :, None, :, None]
+    rows = m * 4 * samples
+    map_x = np.ascontiguousarray(pts[..., 0].reshape(rows, steps), dtype=np.float32)
+    map_y = np.ascontiguousarray(pts[..., 1].reshape(rows, steps), dtype=np.float32)
     prof = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     prof = prof.astype(np.float64)
-    k = 3
-    lo = prof[:, :k].mean(axis=1)
-    hi = prof[:, -k:].mean(axis=1)
+    lo = prof[:, :3].mean(axis=1)
+    hi = prof[:, -3:].mean(axis=1)
     mid = (lo + hi) / 2.0
-    contrast_ok = hi - lo > 20.0
-    above = prof >= mid[:, None]
-    # First crossing from dark to bright.
-    idx = np.argmax(above, axis=1)
-    ok = contrast_ok & (idx > 0)
+    idx = np.argmax(prof >= mid[:, None], axis=1)  # first crossing from dark to bright
+    ok = (hi - lo > 20.0) & (idx > 0)
     i1 = np.clip(idx, 1, steps - 1)
-    rows = np.arange(prof.shape[0])
-    v0, v1 = prof[rows, i1 - 1], prof[rows, i1]
+    r = np.arange(rows)
+    v0, v1 = prof[r, i1 - 1], prof[r, i1]
     frac = np.where(v1 > v0, (mid - v0) / np.maximum(v1 - v0, 1e-9), 0.5)
-    step = np.repeat(half * (unit[1] - unit[0]), samples)
-    o = np.repeat(half, samples) * unit[i1 - 1] + frac * step
-    edge = base.reshape(-1, 2) + n.repeat(samples, axis=0) * o[:, None]
-    ok = ok.reshape(4, samples)
-    edge = edge.reshape(4, samples, 2)
-    lines = []
-    for s in range(4):
-        e = edge[s][ok[s]]
-        if len(e) < 3:
-            return c
-        centre = e.mean(axis=0)
-        _, _, vt = np.linalg.svd(e - centre)
-        lines.append((centre, vt[0]))
-    out = c.copy()
-    for i in range(4):
-        p1, d1 = lines[(i - 1) % 4]  # the side ending at corner i
-        p2, d2 = lines[i]  # the side starting at corner i
-        A = np.column_stack([d1, -d2])
-        if abs(np.linalg.det(A)) < 1e-6:
-            continue
-        s1, _ = np.linalg.solve(A, p2 - p1)
-        q = p1 + s1 * d1
-        if np.linalg.norm(q - c[i]) <= max_shift:
-            out[i] = q
-    return out
+    half_r = np.repeat(half.ravel(), samples)
+    o = half_r * (unit[i1 - 1] + frac * (unit[1] - unit[0]))
+    edge = base.reshape(rows, 2) + np.repeat(n.reshape(-1, 2), samples, axis=0) * o[:, None]
+    # Weighted total-least-squares line per side (weights 0/1 from ok).
+    w = ok.reshape(m, 4, samples).astype(np.float64)
+    e = edge.reshape(m, 4, samples, 2)
+    cnt = w.sum(axis=2)  # (M, 4)
+    mean = (e * w[..., None]).sum(axis=2) / np.maximum(cnt, 1.0)[..., None]
+    q = (e - mean[:, :, None, :]) * w[..., None]
+    sxx = (q[..., 0] ** 2).sum(axis=2)
+    syy = (q[..., 1] ** 2).sum(axis=2)
+    sxy = (q[..., 0] * q[..., 1]).sum(axis=2)
+    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=2)  # (M, 4, 2)
+    # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
+    p1, d1 = np.roll(mean, 1, axis=1), np.roll(dirs, 1, axis=1)
+    p2, d2 = mean, dirs
+    det = d1[..., 0] * (-d2[..., 1]) - d1[..., 1] * (-d2[..., 0])
+    rhs = p2 - p1
+    s1 = (rhs[..., 0] * (-d2[..., 1]) - rhs[..., 1] * (-d2[..., 0])) / np.where(
+        np.abs(det) < 1e-6, 1.0, det
+    )
+    new = p1 + s1[..., None] * d1
+    fit_ok = (cnt >= 3) & np.roll(cnt >= 3, 1, axis=1) & (np.abs(det) >= 1e-6)
+    shift_ok = np.linalg.norm(new - c, axis=2) <= max_shift
+    marker_ok = side.min(axis=1) >= min_side
+    use = fit_ok & shift_ok & marker_ok[:, None]
+    return np.where(use[..., None], new, c)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -27,14 +29,21 @@ def invert_T(T: np.ndarray) -> np.ndarray:
 
 
 def T_from_rvec_tvec(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
-    """A 4x4 transform from OpenCV's rotation vector [rad] and translation [m]."""
-    return make_T(Rotation.from_rotvec(np.ravel(rvec)), np.ravel(tvec))
+    """A 4x4 transform from OpenCV's rotation vector [rad] and translation [m].
+
+    Uses ``cv2.Rodrigues`` (OpenCV's own convention, and much cheaper than building a scipy
+    ``Rotation`` in the per-frame path).
+    """
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
+    T[:3, 3] = np.ravel(tvec)
+    return T
 
 
 def rvec_tvec_from_T(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """OpenCV's (rvec, tvec), each a float64 (3, 1) array, from a 4x4 transform."""
-    rvec = Rotation.from_matrix(T[:3, :3]).as_rotvec().reshape(3, 1)
-    return rvec, T[:3, 3].astype(float).reshape(3, 1).copy()
+    rvec = cv2.Rodrigues(np.ascontiguousarray(T[:3, :3], dtype=np.float64))[0]
+    return rvec, T[:3, 3].astype(np.float64).reshape(3, 1).copy()
 
 
 def T_from_dict(data: Mapping[str, Any]) -> np.ndarray:
@@ -92,7 +101,11 @@ def look_at(
 
 
 def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
-    """Position error [m] and rotation error [deg] between two poses in the same frame."""
+    """Position error [m] and rotation error [deg] between two poses in the same frame.
+
+    The angle of R_est R_true^T comes from its trace (cos = (tr - 1) / 2), cheap enough for the
+    per-frame path.
+    """
     dp = float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]))
-    dR = Rotation.from_matrix(T_est[:3, :3]) * Rotation.from_matrix(T_true[:3, :3]).inv()
-    return dp, float(np.degrees(dR.magnitude()))
+    c = (float(np.sum(T_est[:3, :3] * T_true[:3, :3])) - 1.0) / 2.0
+    return dp, math.degrees(math.acos(min(1.0, max(-1.0, c))))

@@ -37,6 +37,9 @@ class RenderOptions:
         light_direction: direction towards the light in the camera frame (unit not required).
         ambient: ambient fraction of the shading [0..1].
         draw_handle: draw a grey stick from the cube down to the interface frame.
+        clutter: draw a static, seeded cluttered background (shapes and edges like a desk
+            scene) instead of a uniform one; a real webcam rarely sees a blank wall, and the
+            detector's cost depends on what it sees.
     """
 
     background: int = 110
@@ -47,6 +50,7 @@ class RenderOptions:
     light_direction: tuple[float, float, float] = (0.3, -0.6, -1.0)
     ambient: float = 0.55
     draw_handle: bool = True
+    clutter: bool = False
 
 
 class CubeRenderer:
@@ -77,6 +81,39 @@ class CubeRenderer:
         self.options = options or RenderOptions()
         self.rng = np.random.default_rng(seed)
         self._textures = self._make_textures()
+        self._clutter: np.ndarray | None = None
+        self._clutter_seed = 0 if seed is None else int(seed)
+
+    def _background(self, opt: RenderOptions) -> np.ndarray:
+        if not opt.clutter:
+            return np.full((self.height, self.width), opt.background, np.uint8)
+        if self._clutter is None:
+            rng = np.random.default_rng(self._clutter_seed + 12345)
+            img = np.full((self.height, self.width), opt.background, np.uint8)
+            for _ in range(60):
+                colour = int(rng.integers(30, 230))
+                x, y = int(rng.integers(0, self.width)), int(rng.integers(0, self.height))
+                w, h = int(rng.integers(10, 160)), int(rng.integers(10, 120))
+                kind = rng.integers(0, 3)
+                if kind == 0:
+                    cv2.rectangle(img, (x, y), (x + w, y + h), colour, -1)
+                elif kind == 1:
+                    cv2.ellipse(
+                        img,
+                        (x, y),
+                        (w // 2, h // 2),
+                        float(rng.uniform(0, 180)),
+                        0,
+                        360,
+                        colour,
+                        -1,
+                    )
+                else:
+                    cv2.line(img, (x, y), (x + w, y + h), colour, int(rng.integers(1, 6)))
+            noise = rng.normal(0.0, 6.0, (self.height // 8, self.width // 8)).astype(np.float32)
+            img = cv2.add(img, cv2.resize(noise, (self.width, self.height)), dtype=cv2.CV_8U)
+            self._clutter = cv2.GaussianBlur(img, (0, 0), 1.0)
+        return self._clutter.copy()
 
     def _make_textures(self) -> dict[int, list[tuple[np.ndarray, float]]]:
         """Per marker id: a list of (texture, metres per texture pixel), smallest first."""
@@ -111,7 +148,7 @@ class CubeRenderer:
             occluded_ids: marker faces not drawn (painted like the background), e.g. by a hand.
         """
         opt = options or self.options
-        img = np.full((self.height, self.width), opt.background, np.uint8)
+        img = self._background(opt)
         if T_CI is not None:
             if opt.draw_handle:
                 self._draw_handle(img, T_CI)

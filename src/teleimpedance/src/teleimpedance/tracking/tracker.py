@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking.cube import CubeModel
-from teleimpedance.tracking.edges import refine_corners_by_edges
+from teleimpedance.tracking.edges import refine_markers_by_edges
 from teleimpedance.tracking.filters import PoseFilter, make_filter
 from teleimpedance.tracking.geometry import (
     T_from_rvec_tvec,
@@ -37,6 +37,7 @@ from teleimpedance.tracking.geometry import (
 )
 
 PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
+_LM_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 10, 1e-8)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -205,6 +206,9 @@ class RigidSettings:
 
     Attributes:
         max_candidates: distinct candidates refined by LM [1].
+        refine_ratio: only candidates with an initial RMS error <= ratio * best + refine_px are
+            refined (the others are clearly wrong) [1].
+        refine_px: see refine_ratio [px].
         ambiguity_ratio: candidates with RMS error <= ratio * best + ambiguity_px tie [1].
         ambiguity_px: see ambiguity_ratio [px].
         visibility_alpha: a face with cos(view angle) above this, inside the image, should be
@@ -213,14 +217,19 @@ class RigidSettings:
         min_alpha: a marker seen more edge-on than this (cos of the angle between the view ray
             and its normal, under the joint pose) is dropped when better ones are seen: the corners
             of a sliver are ill-defined along its edges [1].
+        max_marker_error: a marker whose own IPPE fit leaves a larger RMS error is no image of a
+            square (a corner merged with the background) and is dropped [px].
     """
 
     max_candidates: int = 3
+    refine_ratio: float = 3.0
+    refine_px: float = 2.0
     ambiguity_ratio: float = 1.5
     ambiguity_px: float = 0.3
     visibility_alpha: float = 0.45
     marker_outlier_px: float = 3.0
     min_alpha: float = 0.3
+    max_marker_error: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -288,10 +297,17 @@ class RigidSolver:
         prior_T_CI: np.ndarray | None = None,
     ) -> RigidSolution | None:
         """The cube's pose T_CI from all detections, or None when nothing fits."""
+        bad = {m.marker_id for m in marker_poses if m.errors[0] > self.settings.max_marker_error}
+        detections = [d for d in detections if d.marker_id not in bad]
+        marker_poses = [m for m in marker_poses if m.marker_id not in bad]
         if not detections:
             return None
         used = [d.marker_id for d in detections]
         by_id = {d.marker_id: d for d in detections}
+        # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
+        good = [m.marker_id for m in marker_poses if m.alpha >= self.settings.min_alpha]
+        if good and len(good) < len(used):
+            used = [i for i in used if i in good]
         cands = [
             T_CA @ self.cube.face(m.marker_id).T_AI  # type: ignore[union-attr]
             for m in marker_poses
@@ -343,9 +359,10 @@ class RigidSolver:
         s = self.settings
         scored = sorted(((_rms(obj, img, T, K, D), k) for k, T in enumerate(cands)))
         picked: list[np.ndarray] = []
+        worth = scored[0][0] * s.refine_ratio + s.refine_px if scored else math.inf
         for err, k in scored:
-            if not math.isfinite(err):
-                continue
+            if not math.isfinite(err) or err > worth:
+                break
             T = cands[k]
             if any(pose_error(T, P)[1] < 5.0 and pose_error(T, P)[0] < 0.01 for P in picked):
                 continue
@@ -355,7 +372,7 @@ class RigidSolver:
         refined = []
         for T in picked:
             rvec, tvec = rvec_tvec_from_T(T)
-            rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, D, rvec, tvec)
+            rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, D, rvec, tvec, _LM_CRITERIA)
             T_ref = T_from_rvec_tvec(rvec, tvec)
             refined.append((_rms(obj, img, T_ref, K, D), T_ref))
         refined = [r for r in refined if math.isfinite(r[0])]
@@ -511,9 +528,11 @@ class CubeTracker:
         D = np.asarray(D, dtype=np.float64).ravel()
         detections, _ = detect_markers(self.detector, gray, self.cube)
         if self.config.edge_refinement and self.config.fusion == "rigid":
-            detections = [
-                Detection(d.marker_id, refine_corners_by_edges(gray, d.corners)) for d in detections
-            ]
+            if detections:
+                refined = refine_markers_by_edges(gray, np.array([d.corners for d in detections]))
+                detections = [
+                    Detection(d.marker_id, c) for d, c in zip(detections, refined, strict=True)
+                ]
         result = self._fuse(detections, K, D, (gray.shape[1], gray.shape[0]), t)
         result.detections = detections
         result.markers_detected = len(detections)
