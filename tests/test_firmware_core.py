@@ -40,7 +40,8 @@ def load_hostbuild():
 
 @pytest.fixture(scope="module")
 def test_core() -> Path:
-    return load_hostbuild().build("test_core")
+    # both host programs at once (in parallel): the bridge test needs the other one
+    return load_hostbuild().build_many(["test_core", "fake_device"])["test_core"]
 
 
 def vector_lines(data: dict) -> list[str]:

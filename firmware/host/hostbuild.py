@@ -36,6 +36,19 @@ def _headers() -> list[Path]:
     return sorted(p for d in dirs for p in d.rglob("*.h"))
 
 
+def _plan(
+    sources: list[Path], output: Path, extra_includes: list[Path] = (), flags: list[str] = FLAGS
+) -> tuple[list[str], Path, str]:
+    """The g++ command line for ``sources`` + the core, and the content hash of its inputs."""
+    all_sources = [*sources, *CORE_SOURCES]
+    includes = [*INCLUDES, *extra_includes]
+    argv = [CXX, *flags, *(f"-I{d}" for d in includes), *map(str, all_sources), "-o", str(output)]
+    digest = hashlib.sha256(" ".join(argv).encode())
+    for path in sorted(set(all_sources) | set(_headers())):
+        digest.update(path.read_bytes())
+    return argv, output.with_suffix(".sha256"), digest.hexdigest()
+
+
 def compile_program(
     sources: list[Path], output: Path, extra_includes: list[Path] = (), flags: list[str] = FLAGS
 ) -> Path:
@@ -44,31 +57,47 @@ def compile_program(
     Raises:
         RuntimeError: with the compiler's output when compilation fails.
     """
-    all_sources = [*sources, *CORE_SOURCES]
-    includes = [*INCLUDES, *extra_includes]
-    argv = [CXX, *flags, *(f"-I{d}" for d in includes), *map(str, all_sources), "-o", str(output)]
-    digest = hashlib.sha256(" ".join(argv).encode())
-    for path in sorted(set(all_sources) | set(_headers())):
-        digest.update(path.read_bytes())
-    stamp = output.with_suffix(".sha256")
-    want = digest.hexdigest()
-    if output.exists() and stamp.exists() and stamp.read_text() == want:
-        return output
-    output.parent.mkdir(parents=True, exist_ok=True)
-    result = subprocess.run(argv, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise RuntimeError(f"{' '.join(argv)}\n{result.stdout}{result.stderr}")
-    stamp.write_text(want)
+    _run_all([_plan(sources, output, extra_includes, flags)])
     return output
+
+
+def _run_all(plans: list[tuple[list[str], Path, str]]) -> None:
+    """Run the compilations that are not current, in parallel."""
+    running = []
+    for argv, stamp, want in plans:
+        output = Path(argv[-1])
+        if output.exists() and stamp.exists() and stamp.read_text() == want:
+            continue
+        output.parent.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        running.append((proc, argv, stamp, want))
+    errors = []
+    for proc, argv, stamp, want in running:
+        out, _ = proc.communicate()
+        if proc.returncode != 0:
+            errors.append(f"{' '.join(argv)}\n{out}")
+        else:
+            stamp.write_text(want)
+    if errors:
+        raise RuntimeError("\n".join(errors))
+
+
+def build_many(names: list[str], out_dir: Path = DEFAULT_OUT) -> dict[str, Path]:
+    """Build several of :data:`PROGRAMS` at once; returns name -> executable path."""
+    plans = []
+    for name in names:
+        sources, includes = PROGRAMS[name]
+        plans.append(_plan(sources, out_dir / name, includes))
+    _run_all(plans)
+    return {name: out_dir / name for name in names}
 
 
 def build(name: str, out_dir: Path = DEFAULT_OUT) -> Path:
     """Build one of :data:`PROGRAMS` and return the executable's path."""
-    sources, includes = PROGRAMS[name]
-    return compile_program(sources, out_dir / name, includes)
+    return build_many([name], out_dir)[name]
 
 
 if __name__ == "__main__":
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_OUT
-    for program in PROGRAMS:
-        print(build(program, out))
+    for path in build_many(list(PROGRAMS), out).values():
+        print(path)
