@@ -9,4 +9,4 @@ force_max: 30.0        # [N] contact force of a full force bar
 # The bars' ranges are read from ~teleop/fsr_*/k_min, k_max (config/teleop.yaml loaded by the
 # launch file); these are the fallbacks:
 k_translational: [150.0, 1200.0]  # [N/m] translational bar range
-k_rotational: [5.0, 40.0]         # [Nm/rad] rotational bar range
+k_rotational: [10.0, 60.0]       # [Nm/rad] rotational bar range

@@ -21,13 +21,16 @@ approach_height: 0.08       # [m] above the grasp height when arriving over the 
 grasp_height: 0.075         # [m] panda_hand origin above the peg's top face when grasping
 peg_length: 0.15            # [m]
 carry_clearance: 0.05       # [m] peg bottom above the hole's rim while carrying
-entry_clearance: 0.01       # [m] peg bottom above the rim at the end of the alignment
-insert_depth: 0.125         # [m] depth the expert pushes towards
-release_depth: 0.105        # [m] depth at which the gripper opens
+entry_clearance: 0.003      # [m] peg bottom above the rim at the end of the alignment
+insert_depth: 0.13          # [m] depth the expert pushes towards
+release_depth: 0.102        # [m] depth at which the gripper opens
 withdraw_height: 0.12       # [m] hand lift after the release
-max_push: 0.02              # [m] while inserting, lead of the reference below the hand (force bound)
+max_push: 0.012             # [m] while inserting, lead of the reference below the hand (force bound)
+entry_lock_depth: 0.003     # [m] deeper than this the hole guides the peg: no more sideways correction
+stuck_time: 1.5             # [s] inserting without entering the hole this long = stuck: re-align
+max_retries: 4              # [1] re-alignments before giving up
 position_tolerance: 0.006   # [m] settled at a target
-align_tolerance: 0.0015     # [m] peg axis to hole axis before descending into the hole
+align_tolerance: 0.0008     # [m] peg axis to hole axis before descending into the hole
 correction_gain: 1.5        # [1/s] integral gain of the error the expert sees
 correction_limit: 0.04      # [m] bound of that correction per axis
 yaw_correction_limit: 0.1   # [rad] bound of the peg-yaw correction while aligning

@@ -17,8 +17,8 @@ fsr_rotational:
   full: 3800.0                 # [counts]
   deadband: 0.03               # [1]
   gamma: 1.0                   # [1]
-  k_min: 5.0                   # [Nm/rad] rx/ry/rz stiffness at rest
-  k_max: 40.0                  # [Nm/rad] rx/ry/rz stiffness at full press
+  k_min: 10.0                  # [Nm/rad] rx/ry/rz stiffness at rest
+  k_max: 60.0                  # [Nm/rad] rx/ry/rz stiffness at full press
 stiffness_rate_translational: 3000.0  # [N/m/s] rate limit of each translational stiffness
 stiffness_rate_rotational: 100.0      # [Nm/rad/s] rate limit of each rotational stiffness
 damping_ratio: 0.707           # [1] d = 2 * ratio * sqrt(k), unit mass per axis

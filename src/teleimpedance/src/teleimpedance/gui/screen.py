@@ -62,7 +62,7 @@ class ScreenInfo:
 
     stiffness: tuple[float, ...] | None = None
     k_translational: tuple[float, float] = (150.0, 1200.0)
-    k_rotational: tuple[float, float] = (5.0, 40.0)
+    k_rotational: tuple[float, float] = (10.0, 60.0)
     force: tuple[float, float, float] | None = None
     force_max: float = 30.0
     teleop_enabled: bool | None = None

@@ -104,7 +104,7 @@ class FeedbackGuiNode:
             idle_period = 1.0 / float(p.get("idle_rate", 5.0))
             self.force_max = float(p.get("force_max", 30.0))
             kt = [float(v) for v in p.get("k_translational", [150.0, 1200.0])]
-            kr = [float(v) for v in p.get("k_rotational", [5.0, 40.0])]
+            kr = [float(v) for v in p.get("k_rotational", [10.0, 60.0])]
         except (TypeError, ValueError, ZeroDivisionError) as err:
             raise ValueError(f"{ns}: bad parameter: {err}") from err
         if min(self.layout.view_width, self.layout.view_height, self.layout.panel_width) < 64:

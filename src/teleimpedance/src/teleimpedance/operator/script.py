@@ -110,6 +110,10 @@ class OperatorConfig:
         withdraw_height: the hand goes this much up after releasing [m].
         max_push: while inserting, the reference stays at most this far below the hand [m]
             (bounds the contact force to about k_high * max_push).
+        entry_lock_depth: beyond this insertion depth the hole guides the peg and the expert
+            stops correcting sideways [m].
+        stuck_time: inserting without passing entry_lock_depth for this long means stuck [s].
+        max_retries: re-alignments after getting stuck before the expert gives up [1].
         position_tolerance: settled when the end-effector is this close to the target [m].
         align_tolerance: aligned when peg and hole axes are this close [m].
         correction_gain: integral gain of the seen error [1/s].
@@ -136,13 +140,16 @@ class OperatorConfig:
     grasp_height: float = 0.075
     peg_length: float = 0.15
     carry_clearance: float = 0.05
-    entry_clearance: float = 0.01
-    insert_depth: float = 0.125
-    release_depth: float = 0.105
+    entry_clearance: float = 0.003
+    insert_depth: float = 0.13
+    release_depth: float = 0.102
     withdraw_height: float = 0.12
-    max_push: float = 0.02
+    max_push: float = 0.012
+    entry_lock_depth: float = 0.003
+    stuck_time: float = 1.5
+    max_retries: int = 4
     position_tolerance: float = 0.006
-    align_tolerance: float = 0.0015
+    align_tolerance: float = 0.0008
     correction_gain: float = 1.5
     correction_limit: float = 0.04
     yaw_correction_limit: float = 0.1
@@ -201,7 +208,7 @@ class _Stage:
     goal: Callable[[Observation], tuple[np.ndarray, float]]
     gripper: bool
     fsr: tuple[bool, bool]
-    feedback: str = "ee"  # ee | peg | none
+    feedback: str = "ee"  # ee | peg (bottom xy + ee z + yaw) | peg_xy | none
     done: Callable[[Observation], bool] | None = None
     min_time: float = 0.0
     speed_scale: float = 1.0
@@ -260,6 +267,7 @@ class ScriptedOperator:
         self._t_last: float | None = None
         self._grasp_yaw: float | None = None
         self._done = False
+        self._retries = 0
         self.log: list[str] = []
 
     # ---------------------------------------------------------------- geometry
@@ -270,6 +278,13 @@ class ScriptedOperator:
         """Hand height that puts the grasped peg's bottom ``depth`` below the hole's rim."""
         c = self.config
         return float(hole.position[2] - depth + c.peg_length + c.grasp_height)
+
+    def _peg_bottom(self, peg: Pose) -> np.ndarray:
+        """Centre of the peg's lower end face [m] (the end that goes into the hole)."""
+        axis = peg.rotation.apply([0.0, 0.0, 1.0])
+        if axis[2] < 0:
+            axis = -axis
+        return peg.position - 0.5 * self.config.peg_length * axis
 
     def _yaw_for(self, rotation: Rotation) -> float:
         return square_yaw(rotation, self._ref_yaw)
@@ -335,7 +350,7 @@ class ScriptedOperator:
         def aligned(o: Observation) -> bool:
             if o.peg is None or o.hole is None:
                 return False
-            err = float(np.linalg.norm(o.peg.position[:2] - o.hole.position[:2]))
+            err = float(np.linalg.norm(self._peg_bottom(o.peg)[:2] - o.hole.position[:2]))
             return err <= c.align_tolerance
 
         def deep(o: Observation) -> bool:
@@ -359,7 +374,10 @@ class ScriptedOperator:
             _Stage("lift", "carry", lift, True, (True, True), min_time=dwell),
             _Stage("carry over hole", "carry", over_hole, True, (True, True), min_time=dwell),
             _Stage("align", "align", entry, True, (False, False), "peg", aligned, dwell, 0.4),
-            _Stage("insert", "insert", inserted, True, (True, False), "none", deep, 0.5, 0.3),
+            # Stiffen (phase 4 gains) above the hole and re-align, so the change of stiffness
+            # does not move the peg off the axis during the descent.
+            _Stage("stiffen", "insert", entry, True, (True, False), "peg_xy", aligned, dwell, 0.4),
+            _Stage("insert", "insert", inserted, True, (True, False), "peg_xy", deep, 0.5, 0.12),
             _Stage(
                 "release", "insert", hold_here, False, (True, False), "none", None, c.grasp_time
             ),
@@ -450,7 +468,7 @@ class ScriptedOperator:
         self._ref_yaw = self._ref_yaw + float(np.clip(dyaw, -max_yaw, max_yaw))
         arrived = dist <= 1e-6 and abs(dyaw) <= 1e-4
         assert obs.ee is not None
-        if stage.phase == "insert" and stage.feedback == "none":
+        if stage.name == "insert":
             # Push at most max_push ahead of where the hand is: bounds the contact force.
             floor = obs.ee.position[2] - c.max_push - self._correction[2]
             if self._ref_pos[2] < floor:
@@ -462,22 +480,25 @@ class ScriptedOperator:
         if stage.feedback == "ee" and arrived:
             err = self._ref_pos - obs.ee.position
             self._correction += gain * err
-        elif stage.feedback == "peg":
-            err_xy = obs.hole.position[:2] - obs.peg.position[:2]
+        elif stage.feedback == "peg" or (
+            stage.feedback == "peg_xy"
+            and (obs.task is None or obs.task.insertion_depth <= c.entry_lock_depth)
+        ):
+            # Bring the peg's bottom face onto the hole's axis (what the expert watches).
+            err_xy = obs.hole.position[:2] - self._peg_bottom(obs.peg)[:2]
             self._correction[:2] += gain * err_xy
-            # Low stiffness lets the peg's weight sag the hand: compensate in z as seen.
-            self._correction[2] += gain * (self._ref_pos[2] - obs.ee.position[2])
-            yaw_err = wrap(
-                square_yaw(obs.hole.rotation, hand_yaw(obs.peg.rotation))
-                - hand_yaw(obs.peg.rotation)
-            )
-            self._yaw_correction = float(
-                np.clip(
-                    self._yaw_correction + gain * yaw_err,
-                    -c.yaw_correction_limit,
-                    c.yaw_correction_limit,
+            if stage.feedback == "peg":
+                # Low stiffness lets the peg's weight sag the hand: compensate in z as seen.
+                self._correction[2] += gain * (self._ref_pos[2] - obs.ee.position[2])
+                peg_yaw = hand_yaw(obs.peg.rotation)
+                yaw_err = wrap(square_yaw(obs.hole.rotation, peg_yaw) - peg_yaw)
+                self._yaw_correction = float(
+                    np.clip(
+                        self._yaw_correction + gain * yaw_err,
+                        -c.yaw_correction_limit,
+                        c.yaw_correction_limit,
+                    )
                 )
-            )
         self._correction = np.clip(self._correction, -c.correction_limit, c.correction_limit)
 
         # Stage completion.
@@ -490,13 +511,26 @@ class ScriptedOperator:
                 float(np.linalg.norm(self._ref_pos - obs.ee.position)) <= c.position_tolerance
             )
             finished = arrived and settled and elapsed >= stage.min_time
-        if finished or elapsed > c.stage_timeout:
+        if (
+            stage.name == "insert"
+            and not finished
+            and elapsed > c.stuck_time
+            and self._retries < c.max_retries
+            and (obs.task is None or obs.task.insertion_depth < c.entry_lock_depth)
+        ):
+            # Stuck on the rim: back up to the entry height and align again, as a human would.
+            self._retries += 1
+            self.log.append(f"{obs.t:.2f} insert: stuck on the rim, re-aligning ({self._retries})")
+            self._index = next(i for i, s in enumerate(self._stages) if s.name == "stiffen")
+            self._t_stage = obs.t
+        elif finished or elapsed > c.stage_timeout:
             why = "done" if finished else "timeout"
             self.log.append(f"{obs.t:.2f} {stage.name}: {why}")
             self._index += 1
             self._t_stage = obs.t
-            if stage.name == "grasp":
-                self._correction[2] = 0.0  # the peg's weight changes the sag: start over in z
+            if stage.name in ("grasp", "align"):
+                # The peg's weight / the new stiffness change the sag: start over in z.
+                self._correction[2] = 0.0
         hand = self._to_hand(self._ref_pos + self._correction, self._ref_yaw + self._yaw_correction)
         if self._index >= len(self._stages):
             self._done = True

@@ -82,7 +82,7 @@ class TeleopConfig:
         default_factory=lambda: FsrCalibration(k_min=150.0, k_max=1200.0)
     )
     fsr_rotational: FsrCalibration = field(
-        default_factory=lambda: FsrCalibration(k_min=5.0, k_max=40.0)
+        default_factory=lambda: FsrCalibration(k_min=10.0, k_max=60.0)
     )
     stiffness_rate_translational: float = 3000.0
     stiffness_rate_rotational: float = 100.0
