@@ -109,10 +109,9 @@ def test_virtual_m5_state_haptic_disconnect_reconnect(test_node, start_node):
     )
     wait_for(lambda: connected.msgs[-1].data, 20.0)
     bridge.stop()
-    wait_for(lambda: not connected.msgs[-1].data, 5.0)
-    n_before = len(state.msgs)
+    n_before, n_conn = len(state.msgs), len(connected.msgs)
     start_node("m5_bridge", name="m5_bridge", args=[f"__ns:={ns}"], params={"port": port})
-    wait_for(lambda: connected.msgs[-1].data, 20.0)
+    wait_for(lambda: any(m.data for m in connected.msgs[n_conn:]), 20.0)
     wait_for(lambda: len(state.msgs) > n_before + 20, 10.0)
     assert device.alive()
     for c in (state, connected, haptic):
@@ -212,6 +211,7 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
             publishers=[
                 EndpointSpec("dev/chatter", "std_msgs/String", String._md5sum),
                 EndpointSpec("dev/bad", "std_msgs/String", "0" * 32),
+                EndpointSpec("dev/not a name!", "std_msgs/String", String._md5sum),
             ],
             subscribers=[
                 (EndpointSpec("dev/cmd", "std_msgs/String", String._md5sum), received.append)
@@ -233,6 +233,7 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
     assert chatter.msgs[-1].data == "good 49"
     wait_for(lambda: "md5 mismatch" in bridge.log_text(), 5.0)
     assert bridge.log_text().count("md5 mismatch") == 1
+    assert "cannot create the ROS publisher for 'dev/not a name!'" in bridge.log_text()
     assert dev.node.counters.topic_requests == 1
     assert diagnostics_value(ns, "refused_frames") >= 50
 

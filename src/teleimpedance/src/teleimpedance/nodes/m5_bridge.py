@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import rosgraph.names
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Bool
@@ -142,7 +143,16 @@ class _TcpTransport:
         return data if data else None
 
     def write(self, frame: bytes) -> None:
-        self.sock.sendall(frame)
+        try:
+            self.sock.sendall(frame)
+        except OSError:
+            # A timed-out sendall may have left half a frame on the wire: end the session (the
+            # reader sees the shutdown) rather than send more into a corrupted stream.
+            try:
+                self.sock.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+            raise
 
     def close(self) -> None:
         try:
@@ -158,7 +168,8 @@ class _SerialTransport:
         self.name = f"serial://{port.port}"
 
     def read(self, timeout: float) -> bytes | None:
-        self.port.timeout = timeout
+        if self.port.timeout != timeout:  # setting it reconfigures the port (tcsetattr)
+            self.port.timeout = timeout
         waiting = self.port.in_waiting
         return self.port.read(max(1, waiting))
 
@@ -279,9 +290,11 @@ class M5Bridge:
             target = self._serve_serial
         self._thread = threading.Thread(target=target, name="m5_bridge_transport", daemon=True)
         self._thread.start()
-        self._diag_timer = rospy.Timer(
-            rospy.Duration(1.0 / config.diagnostics_rate), self._publish_diagnostics
+        # Wall-clock thread, not rospy.Timer: diagnostics keep coming when /clock stalls.
+        self._diag_thread = threading.Thread(
+            target=self._diagnostics_loop, name="m5_bridge_diag", daemon=True
         )
+        self._diag_thread.start()
 
     # -- transports -----------------------------------------------------------------------------
     def _listen(self) -> socket.socket:
@@ -400,6 +413,11 @@ class M5Bridge:
                 reason = session.poll(now)
         except OSError as exc:
             reason = f"transport error: {exc}"
+        except Exception as exc:  # a bug must end this session, not leave it half alive
+            rospy.logerr(
+                f"m5_bridge: internal error in the session on {link.transport.name}: {exc!r}"
+            )
+            reason = f"internal error: {exc!r}"
         if reason is None:
             reason = (
                 "bridge shutting down"
@@ -460,6 +478,15 @@ class M5Bridge:
         if cls is None:
             return reason
         topic = info.topic_name
+        if not topic or not rosgraph.names.is_legal_name(topic):
+            return f"cannot create the ROS {kind} for {topic!r}: not a legal ROS name"
+        try:
+            return self._create_endpoint(link, kind, info, cls)
+        except Exception as exc:  # e.g. an invalid topic name from the device
+            return f"cannot create the ROS {kind} for {topic!r}: {exc}"
+
+    def _create_endpoint(self, link: _Link, kind: str, info: TopicInfo, cls: Any) -> None:
+        topic = info.topic_name
         with self._lock:
             if kind == PUBLISHER:
                 entry = self._publishers.get(topic)
@@ -501,7 +528,14 @@ class M5Bridge:
                     f"{error} (dropped; further ones only counted)",
                 )
                 return
-        entry[1].publish(rosserial_msgs.raw_message(cls, payload))
+        try:
+            entry[1].publish(rosserial_msgs.raw_message(cls, payload))
+        except rospy.ROSException as exc:
+            if not rospy.is_shutdown():
+                self._warn_once(
+                    f"publish:{info.topic_name}",
+                    f"m5_bridge: publish on {info.topic_name} failed: {exc}",
+                )
 
     def _ros_message(self, msg: rospy.AnyMsg, topic: str) -> None:
         route = self._routes.get(topic)
@@ -527,7 +561,12 @@ class M5Bridge:
             rospy.logwarn(text)
 
     # -- diagnostics and shutdown ---------------------------------------------------------------
-    def _publish_diagnostics(self, _event: Any = None) -> None:
+    def _diagnostics_loop(self) -> None:
+        period = 1.0 / self.config.diagnostics_rate
+        while not self._stop.wait(period):
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
         link = self._link
         status = DiagnosticStatus()
         status.name = f"m5_bridge: {self.config.device_name}"
@@ -552,10 +591,11 @@ class M5Bridge:
         if self._shutdown_done:
             return
         self._shutdown_done = True
-        self._stop.set()
         link = self._link
         if link is not None and link.session is not None:
-            link.session.stop()
+            link.session.stop()  # before _stop: the serial thread closes its port on _stop
+        self._stop.set()
+        if link is not None:
             self._end_link(link, "bridge shutting down")
         if self._server is not None:
             self._server.close()
