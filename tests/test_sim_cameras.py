@@ -190,6 +190,15 @@ def test_scheduler_paces_each_camera_on_state_time():
     assert [len(f) for f in frames] == [30, 30]
     assert frames[0][0] != frames[1][0]  # they take turns
     assert np.diff(frames[0]).max() < 1 / 30 + 2e-3
+    # Rendering slower than the period (each frame takes 50 ms of sim time): still alternating.
+    slow = FrameScheduler([1 / 30, 1 / 30])
+    order = []
+    for k in range(20):
+        t = 0.05 * k
+        i = slow.next_camera(t)
+        order.append(i)
+        slow.rendered(i, t)
+    assert order[:6] == [0, 1, 0, 1, 0, 1] and order.count(0) == order.count(1)
     # A camera that fell behind restarts instead of bursting.
     sched.rendered(0, 5.0)
     assert sched.next_camera(5.0) == 1 and sched.next_camera(5.01) == 1

@@ -52,6 +52,8 @@ def test_node_publishes_both_cameras(test_node, start_node):
     proc = start_node("sim_cameras", env={"ROS_NAMESPACE": ns})
     wait_for(lambda: joints_pub.get_num_connections() > 0 or not proc.alive(), 30)
     assert proc.alive(), proc.log_text()[-2000:]
+    # All camera topics connected before the first state, so every frame reaches every topic.
+    wait_for(lambda: all(sub.get_num_connections() > 0 for sub in subs) or not proc.alive(), 30)
 
     sent_stamps = []
     objects = PoseArray()
@@ -91,6 +93,7 @@ def test_node_publishes_both_cameras(test_node, start_node):
         time.sleep(0.002)
     assert enough(), {k: len(v) for k, v in received.items()}
     assert proc.alive()
+    time.sleep(0.5)  # the last frame's messages still in flight
 
     sent = {s.to_nsec() for s in sent_stamps}
     with lock:
@@ -122,7 +125,8 @@ def test_node_publishes_both_cameras(test_node, start_node):
                 assert m.K[0] == pytest.approx(36 / np.tan(np.radians(42.5 / 2)), rel=1e-6)
                 assert m.header.stamp.to_nsec() in sent
             # Image and info of one frame share a stamp; frames advance in sim time.
-            assert {m.header.stamp for m in rgb[:3]} <= {m.header.stamp for m in info}
+            rgb_stamps, info_stamps = {m.header.stamp for m in rgb}, {m.header.stamp for m in info}
+            assert len(rgb_stamps & info_stamps) >= 0.8 * len(rgb_stamps)  # (a drop is allowed)
             stamps = [m.header.stamp.to_sec() for m in rgb]
             assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
         transforms = {t.child_frame_id: t for m in received["/tf_static"] for t in m.transforms}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -57,6 +58,8 @@ class SimCamerasNode:
         ~<cam>/height, ~<cam>/rate_hz: per-camera overrides.
         ~scene_config (str, default "": the package's config/sim_robot.yaml): YAML file whose
         ``scene`` section describes the scene.
+        ~nice (int, default 10): niceness added to this process at startup (0..19), so that on a
+        busy machine the physics process gets the CPU first and the frame rate gives way.
     """
 
     def __init__(self, config: CamerasConfig, scene_section: dict[str, Any] | None) -> None:
@@ -224,6 +227,13 @@ def main() -> None:
     rospy.init_node("sim_cameras")
     prefix = rospy.resolve_name("~")
     params = rospy.get_param("~", {})
+    nice = params.get("nice", 10)
+    if isinstance(nice, bool) or not isinstance(nice, int) or not 0 <= nice <= 19:
+        rospy.logfatal(
+            "sim_cameras: %s must be an integer in [0, 19], got %r", prefix + "nice", nice
+        )
+        raise SystemExit(1)
+    os.nice(nice)
     try:
         config = CamerasConfig.from_dict(params, prefix=prefix)
         scene = _load_scene_section(str(params.get("scene_config", "") or ""))

@@ -422,7 +422,7 @@ class FrameScheduler:
         for i, due in enumerate(self._due):
             if self._last[i] is not None and stamp <= self._last[i]:
                 continue  # never two frames of one camera from the same state
-            d = stamp if due is None else due
+            d = -math.inf if due is None else due  # never rendered: first in line
             if d <= stamp + 1e-9 and d < best_due:
                 best, best_due = i, d
         return best
