@@ -14,17 +14,15 @@ a CPU (figures in the README, ``bench/sim_cameras_render.py``).
 from __future__ import annotations
 
 import pkgutil
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pybullet
-import pybullet_data
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.sim import scene
 from teleimpedance.sim.cameras import CameraIntrinsics, CameraSpec, view_matrix_gl
 
 ROBOT_BASE_FRAME = "panda_link0"
@@ -126,24 +124,6 @@ def render_view(
     return RenderedImage(rgb, metric)
 
 
-def simplified_panda_urdf(directory: Path) -> Path:
-    """Write a copy of pybullet_data's Panda URDF whose visual meshes are its collision meshes.
-
-    Args:
-        directory: Where to write ``panda_simplified.urdf`` (mesh paths inside are absolute).
-
-    Returns:
-        The path of the written URDF.
-    """
-    src_dir = Path(pybullet_data.getDataPath()) / "franka_panda"
-    text = (src_dir / "panda.urdf").read_text()
-    text = text.replace("meshes/visual/", "meshes/collision/")
-    text = text.replace("package://", f"{src_dir.as_posix()}/")
-    out = Path(directory) / "panda_simplified.urdf"
-    out.write_text(text)
-    return out
-
-
 class SceneMirror:
     """A render-only copy of the peg-in-hole scene in its own pybullet DIRECT client.
 
@@ -167,7 +147,6 @@ class SceneMirror:
             raise RendererError(f"renderer must be 'tiny' or 'egl', got {renderer!r}")
         self.client = pybullet.connect(pybullet.DIRECT)
         self.egl = renderer == "egl"
-        self._tmp = tempfile.TemporaryDirectory(prefix="sim_cameras_")
         try:
             if self.egl:
                 load_egl_plugin(self.client)
@@ -178,7 +157,7 @@ class SceneMirror:
 
     # ------------------------------------------------------------------ scene
     def _build(self, scene_config: Mapping[str, Any] | None, simplified: bool) -> None:
-        built = _build_scene(self.client, scene_config, simplified, Path(self._tmp.name))
+        built = _build_scene(self.client, scene_config, simplified)
         self.robot = int(built["robot"])
         base_pos, base_quat = built["robot_base"]
         self.base_position = np.asarray(base_pos, dtype=float)
@@ -270,43 +249,26 @@ class SceneMirror:
             except pybullet.error:
                 pass
             self.client = None  # type: ignore[assignment]
-        self._tmp.cleanup()
 
 
 def _build_scene(
-    client: int, scene_config: Mapping[str, Any] | None, simplified: bool, tmp: Path
+    client: int, scene_config: Mapping[str, Any] | None, simplified: bool
 ) -> dict[str, Any]:
-    """Load the scene with the sim core's builder (visual-only bodies) or, without it, a stand-in.
+    """Load the scene with the sim core's builder (visual-only bodies, no collision shapes).
 
     Returns:
         ``{"robot": id, "robot_base": (pos, quat) in the world, "objects": [peg, hole]}``.
     """
-    try:
-        from teleimpedance.sim import scene as core
-    except ImportError:
-        core = None
-    if core is not None and hasattr(core, "build_scene"):
-        section = scene_config if scene_config is not None else core.load_config()["scene"]
-        handles = core.build_scene(
-            client,
-            core.SceneConfig.from_dict(section),
-            collision=False,
-            simplified_robot=simplified,
-        )
-        robot_base = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])  # panda_link0 = world origin
-        return {
-            "robot": handles.robot,
-            "robot_base": robot_base,
-            "objects": [handles.peg, handles.hole],
-        }
-    from teleimpedance.sim.render_standin import build_standin_scene
-
-    built = build_standin_scene(client, scene_config)
-    if simplified:
-        kw = {"physicsClientId": client}
-        pos, quat = pybullet.getBasePositionAndOrientation(built["robot"], **kw)
-        pybullet.removeBody(built["robot"], **kw)
-        built["robot"] = pybullet.loadURDF(
-            str(simplified_panda_urdf(tmp)), pos, quat, useFixedBase=True, **kw
-        )
-    return built
+    section = scene_config if scene_config is not None else scene.load_config()["scene"]
+    handles = scene.build_scene(
+        client,
+        scene.SceneConfig.from_dict(section),
+        collision=False,
+        simplified_robot=simplified,
+    )
+    robot_base = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])  # panda_link0 = the world origin
+    return {
+        "robot": handles.robot,
+        "robot_base": robot_base,
+        "objects": [handles.peg, handles.hole],
+    }
