@@ -1,16 +1,21 @@
 """The host-compiled firmware core as a fake Core2 against the real m5_bridge under a real roscore.
 
-Its InterfaceState arrives on interface/state (values from its command line and stdin, seq +1,
-about 100 Hz, stamps from the synced clock), a haptic message published on interface/haptic
-reaches it, the touch UI state machine drives teleop_enabled, it reconnects after the bridge
-restarts, and killing it makes the bridge report the disconnection within 0.5 s.
+Over TCP: its InterfaceState arrives on interface/state (values from its command line and stdin,
+seq +1, about 100 Hz, stamps from the synced clock), a haptic message published on
+interface/haptic reaches it, the touch UI state machine drives teleop_enabled, it reconnects
+after the bridge restarts, and killing it makes the bridge report the disconnection within 0.5 s.
+Over a pseudo-terminal (the bridge's serial transport): state, haptic, time sync and one tx-stop
+when the bridge shuts down.
 """
 
 from __future__ import annotations
 
+import os
+import pty
 import subprocess
 import threading
 import time
+import tty
 from pathlib import Path
 
 import pytest
@@ -25,11 +30,13 @@ BRIDGE = Path(__file__).resolve().parents[1] / "src" / "teleimpedance" / "nodes"
 class FakeDevice:
     """The fake_device process: stdin for commands, stdout lines collected by a thread."""
 
-    def __init__(self, exe: Path, port: int, *args: str) -> None:
+    def __init__(self, exe: Path, port: int | None, *args: str, fd: int | None = None) -> None:
         LOG_DIR.mkdir(parents=True, exist_ok=True)
         self.stderr = open(LOG_DIR / "fake_device.stderr.log", "wb")
+        link = ["--fd", str(fd)] if fd is not None else ["--host", "127.0.0.1", "--port", str(port)]
         self.proc = subprocess.Popen(
-            [str(exe), "--host", "127.0.0.1", "--port", str(port), *args],
+            [str(exe), *link, *args],
+            pass_fds=(fd,) if fd is not None else (),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=self.stderr,
@@ -164,3 +171,54 @@ def test_firmware_core_with_m5_bridge(test_node, start_node, fake_device_exe, de
     assert connected.times[-1] - t_kill < 0.5
     for c in (state, connected):
         c.sub.unregister()
+
+
+@pytest.mark.skipif(not BRIDGE.exists(), reason="m5_bridge node not built yet")
+def test_firmware_core_with_m5_bridge_over_a_pty(test_node, start_node, fake_device_exe, devices):
+    import rospy
+    from std_msgs.msg import Bool, Float32
+
+    from teleimpedance_msgs.msg import InterfaceState
+
+    ns = "/t_fw_serial"
+    master, slave = pty.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    try:
+        bridge = start_node(
+            "m5_bridge",
+            name="m5_bridge",
+            args=[f"__ns:={ns}"],
+            params={
+                "transport": "serial",
+                "serial_port": os.ttyname(slave),
+                "serial_boot_delay": 0.0,
+            },
+        )
+        state = Collector(f"{ns}/interface/state", InterfaceState)
+        connected = Collector(f"{ns}/interface/connected", Bool)
+        haptic_pub = rospy.Publisher(f"{ns}/interface/haptic", Float32, queue_size=10)
+        device = FakeDevice(fake_device_exe, None, "--fsr-r", "777", "--teleop", "1", fd=master)
+        devices.append(device)
+        wait_for(lambda: connected.msgs and connected.msgs[-1].data, 20.0)
+        wait_for(lambda: len(state.msgs) >= 30, 10.0)
+        assert state.msgs[-1].fsr_rotational == 777 and state.msgs[-1].teleop_enabled
+        seqs = [m.seq for m in state.msgs[-25:]]
+        assert seqs == list(range(seqs[0], seqs[0] + 25))
+        assert device.seen("time ")
+        assert abs((rospy.Time.now() - state.msgs[-1].header.stamp).to_sec()) < 0.5
+
+        def haptic_arrived() -> bool:
+            haptic_pub.publish(Float32(0.25))
+            return bool(device.seen("haptic 0.25 "))
+
+        wait_for(haptic_arrived, 10.0, interval=0.1)
+        bridge.stop()
+        wait_for(lambda: device.seen("unconfigured"), 5.0)
+        time.sleep(0.3)
+        assert device.seen("unconfigured") == ["unconfigured tx_stop"], "one tx-stop"
+        for c in (state, connected):
+            c.sub.unregister()
+    finally:
+        for devfd in (slave, master):
+            os.close(devfd)

@@ -1,14 +1,16 @@
 // The firmware core running on a PC as a fake M5Stack Core2, over TCP to an m5_bridge.
 //
-//   fake_device --host 127.0.0.1 --port 11411 [--fsr-t N] [--fsr-r N] [--scaling P]
+//   fake_device (--host 127.0.0.1 --port 11411 | --fd FD) [--fsr-t N] [--fsr-r N] [--scaling P]
 //               [--teleop 0|1] [--gripper 0|1] [--battery V] [--duration S] [--period-ms MS]
 //
-// Like the firmware, one thread (main) owns the device and its session; an "UI" thread reads
+// --fd runs over an inherited file descriptor (a pty or serial line: m5_bridge's serial transport)
+// instead of TCP. Like the firmware, one thread (main) owns the device and its session; an "UI" thread reads
 // commands from stdin and writes the inputs into the shared snapshot:
 //   fsr_t N | fsr_r N | scaling P | teleop 0|1 | gripper 0|1 | battery V
 //   touch X Y | release       (drive the touch UI state machine at screen coordinates)
 //   stats | quit
 // stdout, one event per line (flushed): "connected", "disconnected", "configured",
+// "unconfigured tx_stop|sync_timeout",
 // "time SEC NSEC rtt_ms=N", "haptic VALUE level=L", "ui gripper=G teleop=T slider=P",
 // "stats published=N connects=N disconnects=N time_syncs=N bad_payloads=N frames_in=N".
 #include <atomic>
@@ -23,6 +25,9 @@
 #include <string>
 #include <thread>
 
+#include <memory>
+
+#include "posix_fd_hardware.h"
 #include "posix_tcp_hardware.h"
 #include "teleimpedance/device.h"
 #include "teleimpedance/haptic.h"
@@ -52,6 +57,7 @@ class Printer : public DeviceListener {
     say(up ? "connected" : "disconnected");
   }
   void onConfigured() override { say("configured"); }
+  void onUnconfigured(const char* reason) override { say(std::string("unconfigured ") + reason); }
   void onTimeSync(const rosmsg::Time& t, uint32_t rtt) override {
     say("time " + std::to_string(t.sec) + " " + std::to_string(t.nsec) + " rtt_ms=" +
         std::to_string(rtt));
@@ -137,7 +143,7 @@ void uiThread(SharedState* shared, InterfaceInputs initial) {
 
 void usage() {
   std::fprintf(stderr,
-               "usage: fake_device --host H --port P [--fsr-t N] [--fsr-r N] [--scaling P] "
+               "usage: fake_device (--host H --port P | --fd FD) [--fsr-t N] [--fsr-r N] [--scaling P] "
                "[--teleop 0|1] [--gripper 0|1] [--battery V] [--duration S] [--period-ms MS]\n");
 }
 
@@ -146,6 +152,7 @@ void usage() {
 int main(int argc, char** argv) {
   std::string host = "127.0.0.1";
   int port = 11411;
+  int fd = -1;
   double duration = 0.0;
   InterfaceInputs in;
   in.scaling = 0.5f;
@@ -159,6 +166,7 @@ int main(int argc, char** argv) {
     const std::string v = argv[++i];
     if (a == "--host") host = v;
     else if (a == "--port") port = std::atoi(v.c_str());
+    else if (a == "--fd") fd = std::atoi(v.c_str());
     else if (a == "--fsr-t") in.fsr_translational = static_cast<uint16_t>(std::atoi(v.c_str()));
     else if (a == "--fsr-r") in.fsr_rotational = static_cast<uint16_t>(std::atoi(v.c_str()));
     else if (a == "--scaling") in.scaling = std::strtof(v.c_str(), nullptr);
@@ -179,12 +187,17 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
 
-  PosixTcpHardware hw(host, port);
+  std::unique_ptr<Hardware> hw;
+  if (fd >= 0) {
+    hw.reset(new PosixFdHardware(fd));
+  } else {
+    hw.reset(new PosixTcpHardware(host, port));
+  }
   SharedState shared;
   shared.setInputs(in);
-  InterfaceDevice device(hw, shared, config);
+  InterfaceDevice device(*hw, shared, config);
   Printer printer;
-  printer.hw = &hw;
+  printer.hw = hw.get();
   device.setListener(&printer);
   std::thread ui(uiThread, &shared, in);
   ui.detach();  // blocked in getline; ends with the process

@@ -25,7 +25,11 @@ CORE_SOURCES = sorted((FIRMWARE / "lib" / "teleimpedance_core" / "src").rglob("*
 PROGRAMS = {
     "test_core": ([FIRMWARE / "test" / "host" / "test_core.cpp"], [FIRMWARE / "test" / "host"]),
     "fake_device": (
-        [FIRMWARE / "host" / "fake_device.cpp", FIRMWARE / "host" / "posix_tcp_hardware.cpp"],
+        [
+            FIRMWARE / "host" / "fake_device.cpp",
+            FIRMWARE / "host" / "posix_tcp_hardware.cpp",
+            FIRMWARE / "host" / "posix_fd_hardware.cpp",
+        ],
         [FIRMWARE / "host"],
     ),
 }

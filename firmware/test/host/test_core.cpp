@@ -339,12 +339,14 @@ TEST(messages_interface_state_layout) {
 
 // ------------------------------------------------------------------------- session
 
-struct SessionRig {
+struct SessionRig : DeviceListener {
   FakeHardware hw;
   SharedState shared;
   DeviceConfig config;
   InterfaceDevice device;
-  SessionRig() : device(hw, shared, config) {}
+  std::string unconfigured;
+  SessionRig() : device(hw, shared, config) { device.setListener(this); }
+  void onUnconfigured(const char* reason) override { unconfigured += reason; }
   void run(uint32_t ms, uint32_t step = 1) {
     for (uint32_t t = 0; t < ms; t += step) {
       hw.now += step;
@@ -457,6 +459,7 @@ TEST(session_requests_time_every_2500_ms_and_unconfigures_after_11_s) {
   CHECK(rig.device.session().configured());  // exactly 11 s: still configured
   rig.run(1);  // more than 11 s since the topic request without a reply
   CHECK(!rig.device.session().configured());
+  CHECK(rig.unconfigured == "sync_timeout");
   CHECK_EQ(rig.device.session().stats().sync_lost, 1u);
   rig.hw.takeFrames();
   rig.run(100);
@@ -487,6 +490,11 @@ TEST(session_tx_stop_unconfigures) {
   rig.hw.send(kIdTxStop, {});
   rig.run(1);
   CHECK(!rig.device.session().configured());
+  CHECK(rig.unconfigured == "tx_stop");
+  rig.hw.send(kIdTxStop, {});  // a second one while unconfigured: no new event
+  rig.run(1);
+  CHECK(rig.unconfigured == "tx_stop");
+  CHECK_EQ(rig.device.session().stats().tx_stops, 2u);
   rig.hw.takeFrames();
   rig.run(100);
   CHECK_EQ(countId(rig.hw.takeFrames(), 125), 0u);

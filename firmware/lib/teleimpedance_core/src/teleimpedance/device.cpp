@@ -36,6 +36,10 @@ void InterfaceDevice::onConfigured() {
   if (listener_) listener_->onConfigured();
 }
 
+void InterfaceDevice::onUnconfigured(const char* reason) {
+  if (listener_) listener_->onUnconfigured(reason);
+}
+
 void InterfaceDevice::onTimeSync(const rosmsg::Time& host, uint32_t rtt_ms) {
   if (listener_) listener_->onTimeSync(host, rtt_ms);
 }

@@ -91,6 +91,7 @@ class InterfaceDevice : public SessionListener {
 
   void onConnection(bool up) override;
   void onConfigured() override;
+  void onUnconfigured(const char* reason) override;
   void onTimeSync(const rosmsg::Time& host, uint32_t rtt_ms) override;
 
  private:

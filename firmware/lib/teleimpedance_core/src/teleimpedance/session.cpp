@@ -129,6 +129,7 @@ void DeviceSession::handleFrame(uint16_t id, const uint8_t* payload, size_t leng
     handleTime(payload, length, now_ms_);
   } else if (id == kIdTxStop) {
     ++stats_.tx_stops;
+    if (configured_ && listener_) listener_->onUnconfigured("tx_stop");
     configured_ = false;
   } else if (id >= kFirstUserId && id < kFirstUserId + n_subs_) {
     const Endpoint& ep = subs_[id - kFirstUserId];
@@ -192,6 +193,7 @@ void DeviceSession::spinOnce() {
     if (static_cast<uint32_t>(now_ms_ - last_sync_ok_ms_) > config_.sync_timeout_ms) {
       configured_ = false;
       ++stats_.sync_lost;
+      if (listener_) listener_->onUnconfigured("sync_timeout");
     } else if (static_cast<uint32_t>(now_ms_ - last_sync_request_ms_) >= config_.sync_period_ms) {
       requestTime(now_ms_);
     }

@@ -66,6 +66,8 @@ class SessionListener {
   virtual ~SessionListener() = default;
   virtual void onConnection(bool /*up*/) {}
   virtual void onConfigured() {}
+  /// Configured -> unconfigured: `reason` is "tx_stop" or "sync_timeout".
+  virtual void onUnconfigured(const char* /*reason*/) {}
   /// A time reply arrived: the host's time and the measured round trip [ms].
   virtual void onTimeSync(const rosmsg::Time& /*host*/, uint32_t /*rtt_ms*/) {}
 };
