@@ -33,6 +33,7 @@ size_t g_line_len = 0;
 uint32_t g_last_draw_ms = 0;
 uint32_t g_last_battery_ms = 0;
 float g_battery_v = 0.0f;
+int g_vibration = -1;  // last level written to the PMIC (an I2C write: only on change)
 
 // The ROS task: the only code that touches the node handle (InterfaceDevice) and the socket.
 void rosTask(void*) {
@@ -132,7 +133,10 @@ void loop() {
   r.wifi_up = WiFi.status() == WL_CONNECTED;
 
   const UiActions a = g_ui->tick(r);
-  M5.Power.setVibration(a.vibration);
+  if (a.vibration != g_vibration) {
+    g_vibration = a.vibration;
+    M5.Power.setVibration(a.vibration);
+  }
   if (a.redraw || start - g_last_draw_ms >= kDrawPeriodMs) {
     g_last_draw_ms = start;
     g_screen.draw(*g_ui, g_battery_v, start, false);
