@@ -1,0 +1,168 @@
+"""``teleimpedance-plot``: the paper's Fig. 4 for one demonstration, as a PNG.
+
+From top to bottom: peg and hole positions, peg and hole orientations, the estimated external
+force at the end-effector, the translational and the rotational Cartesian stiffness, desired vs
+current end-effector position, desired vs current end-effector orientation. Orientations are
+shown as roll/pitch/yaw (extrinsic xyz Euler angles, degrees, in panda_link0).
+
+Usage::
+
+    teleimpedance-plot DEMO.npz [-o fig.png]
+    teleimpedance-plot dataset.hdf5 --demo demo_0 [-o fig.png]
+    teleimpedance-plot demo.bag [-o fig.png]        (converted on the fly, without images)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.export.core import ConvertError, convert
+
+KEYS = (
+    "time", "obs/ee_pos", "obs/ee_quat", "obs/wrench", "obs/peg_pose", "obs/hole_pose",
+    "actions/pose", "actions/stiffness", "success",
+)  # fmt: skip
+
+
+def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
+    """The arrays of one demonstration from an npz file, a robomimic HDF5 file or a bag.
+
+    Args:
+        path: ``.npz`` (one demo), ``.hdf5``/``.h5`` (needs ``demo`` unless it holds one), or a
+            bag (``.bag``/``.bag.active``).
+        demo: HDF5 group name under ``data`` (``demo_0``).
+
+    Returns:
+        The export's keys (``time``, ``obs/...``, ``actions/...``) that the file holds.
+
+    Raises:
+        ConvertError: Unreadable file or unknown demo.
+    """
+    name = path.name
+    if name.endswith(".npz"):
+        with np.load(path, allow_pickle=False) as f:
+            return {k: f[k] for k in f.files if not k.startswith("obs/images")}
+    if name.endswith((".hdf5", ".h5")):
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            demos = sorted(f["data"].keys(), key=lambda d: int(d.split("_")[-1]))
+            if demo is None:
+                if len(demos) != 1:
+                    raise ConvertError(f"{path}: holds {len(demos)} demos; choose one with --demo")
+                demo = demos[0]
+            if demo not in f["data"]:
+                raise ConvertError(f"{path}: no demo {demo!r} (has {', '.join(demos[:5])} ...)")
+            g = f["data"][demo]
+            out = {"time": g["time"][()], "success": np.array(bool(g.attrs["success"]))}
+            for key in g["obs"]:
+                if not key.endswith("_image"):
+                    out["obs/" + key] = g["obs"][key][()]
+            for key in g["action_dict"]:
+                out["actions/" + key] = g["action_dict"][key][()]
+            return out
+    return convert(path, images=False).arrays
+
+
+def _euler_deg(quat: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(quat).all(axis=1) & (np.linalg.norm(quat, axis=1) > 1e-6)
+    out = np.full((len(quat), 3), np.nan)
+    if ok.any():
+        out[ok] = np.degrees(np.unwrap(Rotation.from_quat(quat[ok]).as_euler("xyz"), axis=0))
+    return out
+
+
+def figure(a: dict[str, np.ndarray], title: str = "") -> object:
+    """The Fig. 4 matplotlib figure of one demonstration's arrays."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = (a["time"] - a["time"][0]) / 1e9
+    fig, axes = plt.subplots(7, 1, figsize=(9, 16), sharex=True)
+    colors = ("tab:red", "tab:green", "tab:blue")
+    xyz = ("x", "y", "z")
+    rpy = ("roll", "pitch", "yaw")
+
+    def lines(ax, values, labels, style="-", prefix=""):
+        for i, c in enumerate(colors):
+            ax.plot(t, values[:, i], style, color=c, label=f"{prefix}{labels[i]}", lw=1.2)
+
+    ax = axes[0]
+    if "obs/peg_pose" in a:
+        lines(ax, a["obs/peg_pose"][:, :3], xyz, "-", "peg ")
+        lines(ax, a["obs/hole_pose"][:, :3], xyz, "--", "hole ")
+    ax.set_ylabel("position [m]")
+    ax.set_title("hole (dashed) and peg (solid) positions")
+    ax = axes[1]
+    if "obs/peg_pose" in a:
+        lines(ax, _euler_deg(a["obs/peg_pose"][:, 3:]), rpy, "-", "peg ")
+        lines(ax, _euler_deg(a["obs/hole_pose"][:, 3:]), rpy, "--", "hole ")
+    ax.set_ylabel("orientation [deg]")
+    ax.set_title("hole (dashed) and peg (solid) orientations")
+    ax = axes[2]
+    if "obs/wrench" in a:
+        lines(ax, a["obs/wrench"][:, :3], ("Fx", "Fy", "Fz"))
+    ax.set_ylabel("force [N]")
+    ax.set_title("estimated external force at the end-effector (panda_link0)")
+    ax = axes[3]
+    lines(ax, a["actions/stiffness"][:, :3], ("kx", "ky", "kz"))
+    ax.set_ylabel("[N/m]")
+    ax.set_title("translational Cartesian stiffness")
+    ax = axes[4]
+    lines(ax, a["actions/stiffness"][:, 3:], ("krx", "kry", "krz"))
+    ax.set_ylabel("[Nm/rad]")
+    ax.set_title("rotational Cartesian stiffness")
+    ax = axes[5]
+    lines(ax, a["actions/pose"][:, :3], xyz, "--", "desired ")
+    lines(ax, a["obs/ee_pos"], xyz, "-", "current ")
+    ax.set_ylabel("position [m]")
+    ax.set_title("desired (dashed) and current (solid) end-effector position")
+    ax = axes[6]
+    lines(ax, _euler_deg(a["actions/pose"][:, 3:]), rpy, "--", "desired ")
+    lines(ax, _euler_deg(a["obs/ee_quat"]), rpy, "-", "current ")
+    ax.set_ylabel("orientation [deg]")
+    ax.set_title("desired (dashed) and current (solid) end-effector orientation")
+    ax.set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        if ax.lines:
+            ax.legend(loc="upper left", fontsize=6, ncol=6, frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0, 1, 0.985))
+    return fig
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Plot one demonstration; returns the exit code."""
+    p = argparse.ArgumentParser(prog="teleimpedance-plot", description=__doc__.split("\n\n")[0])
+    p.add_argument("input", type=Path, help="a demo .npz, a dataset .hdf5 or a bag")
+    p.add_argument("--demo", default=None, help="HDF5: the demo group (e.g. demo_0)")
+    p.add_argument("-o", "--output", type=Path, default=None, help="PNG (default: INPUT.png)")
+    p.add_argument("--dpi", type=int, default=110)
+    args = p.parse_args(argv)
+    try:
+        arrays = load_demo(args.input, args.demo)
+    except (ConvertError, OSError, KeyError) as err:
+        print(f"error: {args.input}: {err}", file=sys.stderr)
+        return 1
+    missing = [
+        k for k in ("time", "obs/ee_pos", "actions/pose", "actions/stiffness") if k not in arrays
+    ]
+    if missing or len(arrays["time"]) < 2:
+        print(f"error: {args.input}: too little data to plot (missing {missing})", file=sys.stderr)
+        return 1
+    out = args.output or args.input.with_name(args.input.name.split(".")[0] + ".png")
+    title = f"{args.input.name}{' ' + args.demo if args.demo else ''}: success = {bool(arrays.get('success', False))}"
+    fig = figure(arrays, title)
+    fig.savefig(out, dpi=args.dpi)  # type: ignore[attr-defined]
+    print(out)
+    return 0
