@@ -72,6 +72,13 @@ cmd_setup() {
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt"
     echo "$want" >"$stamp"
   fi
+
+  # The export tools on PATH (teleimpedance-export, -plot, -replay), as an editable install.
+  if [ ! -x "$VENV/bin/teleimpedance-export" ]; then
+    log "pip install --no-deps -e src/teleimpedance (console scripts)"
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
+      --no-build-isolation -e "$ROOT/src/teleimpedance"
+  fi
 }
 
 build_inputs_newer_than() {
