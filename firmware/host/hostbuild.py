@@ -32,7 +32,10 @@ PROGRAMS = {
         ],
         [FIRMWARE / "host"],
     ),
+    "bench_core": ([FIRMWARE / "test" / "host" / "bench_core.cpp"], []),
 }
+#: Programs built with optimisation for speed (benchmarks).
+OPTIMISED = {"bench_core"}
 
 
 def _headers() -> list[Path]:
@@ -91,7 +94,8 @@ def build_many(names: list[str], out_dir: Path = DEFAULT_OUT) -> dict[str, Path]
     plans = []
     for name in names:
         sources, includes = PROGRAMS[name]
-        plans.append(_plan(sources, out_dir / name, includes))
+        flags = [f if f != "-O1" else "-O2" for f in FLAGS] if name in OPTIMISED else FLAGS
+        plans.append(_plan(sources, out_dir / name, includes, flags))
     _run_all(plans)
     return {name: out_dir / name for name in names}
 
@@ -103,5 +107,5 @@ def build(name: str, out_dir: Path = DEFAULT_OUT) -> Path:
 
 if __name__ == "__main__":
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_OUT
-    for path in build_many(list(PROGRAMS), out).values():
+    for path in build_many([p for p in PROGRAMS if p not in OPTIMISED], out).values():
         print(path)
