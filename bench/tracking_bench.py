@@ -23,53 +23,16 @@ from scipy.spatial.transform import Rotation
 from teleimpedance.tracking.camera_model import CameraModel
 from teleimpedance.tracking.cube import build_cube
 from teleimpedance.tracking.geometry import invert_T, look_at, make_T, pose_error
-from teleimpedance.tracking.render import CubeRenderer, RenderOptions
+from teleimpedance.tracking.render import CubeRenderer, RenderOptions, random_view_poses
 from teleimpedance.tracking.tracker import CubeTracker, DetectorSettings, TrackerConfig
-
-
-def sweep_poses(n: int, seed: int, cam: CameraModel, cube_centre_I: np.ndarray) -> list[np.ndarray]:
-    """Random T_CI with the cube's centre 0.4-0.8 m away, inside the central 70 % of the image."""
-    rng = np.random.default_rng(seed)
-    out = []
-    K = cam.K
-    while len(out) < n:
-        depth = rng.uniform(0.4, 0.8)
-        u = rng.uniform(0.15, 0.85) * cam.width
-        v = rng.uniform(0.15, 0.85) * cam.height
-        centre_C = depth * np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
-        # Orientation: the handle roughly upright in the world, any yaw, tilt up to 40 deg; the
-        # camera looks down on it by 10-35 deg.
-        tilt = Rotation.from_rotvec(np.radians(rng.uniform(0, 40)) * np.array([*_unit2(rng), 0.0]))
-        yaw = Rotation.from_euler("z", rng.uniform(0, 360), degrees=True)
-        elev = np.radians(rng.uniform(10, 35))
-        # World-to-camera rotation of a camera looking along world +x, tilted down by elev.
-        R_CW = Rotation.from_matrix(
-            np.array(
-                [
-                    [0, -1, 0],
-                    [-np.sin(elev), 0, -np.cos(elev)],
-                    [np.cos(elev), 0, -np.sin(elev)],
-                ]
-            )
-        )
-        R_CI = R_CW * yaw * tilt
-        t = centre_C - R_CI.apply(cube_centre_I)
-        out.append(make_T(R_CI, t))
-    return out
-
-
-def _unit2(rng: np.random.Generator) -> np.ndarray:
-    a = rng.uniform(0, 2 * np.pi)
-    return np.array([np.cos(a), np.sin(a)])
 
 
 def accuracy_and_speed(args: argparse.Namespace) -> None:
     cube = build_cube()
     cam = CameraModel.pinhole()
     T_WhC = look_at([0.55, 0.0, 0.25], [0.0, 0.0, 0.0])
-    T_CWh = invert_T(T_WhC)
     centre_I = cube.face(cube.ids[0]).T_IA[:3, 3] * np.array([0, 0, 1.0])  # type: ignore[union-attr]
-    poses = sweep_poses(args.poses, args.seed, cam, centre_I)
+    poses = random_view_poses(args.poses, args.seed, camera=cam, cube_centre_I=centre_I)
     renderer = CubeRenderer(cube, cam.K, cam.width, cam.height, seed=args.seed)
     rng = np.random.default_rng(args.seed + 1)
     opts = [

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking.cube import CubeModel
 from teleimpedance.tracking.geometry import invert_T
@@ -280,3 +281,60 @@ class CubeRenderer:
         cv2.fillConvexPoly(mask, np.round(quad_roi * 16).astype(np.int32), 255, cv2.LINE_8, 4)
         roi = img[y0:y1, x0:x1]
         np.copyto(roi, warped, where=mask > 0)
+
+
+def random_view_poses(
+    n: int,
+    seed: int,
+    camera_matrix: np.ndarray | None = None,
+    width: int = 640,
+    height: int = 480,
+    cube_centre_I: np.ndarray | None = None,
+    distance: tuple[float, float] = (0.4, 0.8),
+    max_tilt_deg: float = 40.0,
+    camera: object | None = None,
+) -> list[np.ndarray]:
+    """Seeded random poses T_CI of the cube for sweeps and tests.
+
+    The cube's centre is ``distance`` [m] from the camera, inside the central 70 % of the image;
+    the handle is roughly upright in a world seen from 10-35 deg above, with any yaw and a tilt up
+    to ``max_tilt_deg``.
+
+    Args:
+        camera: optional object with ``K``, ``width`` and ``height`` (a CameraModel) instead of
+            ``camera_matrix``, ``width``, ``height``.
+    """
+    if camera is not None:
+        K = np.asarray(camera.K, dtype=float)  # type: ignore[attr-defined]
+        width, height = int(camera.width), int(camera.height)  # type: ignore[attr-defined]
+    else:
+        K = np.asarray(camera_matrix, dtype=float)
+    centre_I = np.zeros(3) if cube_centre_I is None else np.asarray(cube_centre_I, dtype=float)
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        depth = rng.uniform(*distance)
+        u = rng.uniform(0.15, 0.85) * width
+        v = rng.uniform(0.15, 0.85) * height
+        centre_C = depth * np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
+        a = rng.uniform(0, 2 * np.pi)
+        axis = np.array([np.cos(a), np.sin(a), 0.0])
+        tilt = Rotation.from_rotvec(np.radians(rng.uniform(0, max_tilt_deg)) * axis)
+        yaw = Rotation.from_euler("z", rng.uniform(0, 360), degrees=True)
+        elev = np.radians(rng.uniform(10, 35))
+        # World-to-camera rotation of a camera looking along world +x, tilted down by elev.
+        R_CW = Rotation.from_matrix(
+            np.array(
+                [
+                    [0.0, -1.0, 0.0],
+                    [-np.sin(elev), 0.0, -np.cos(elev)],
+                    [np.cos(elev), 0.0, -np.sin(elev)],
+                ]
+            )
+        )
+        R_CI = R_CW * yaw * tilt
+        T = np.eye(4)
+        T[:3, :3] = R_CI.as_matrix()
+        T[:3, 3] = centre_C - R_CI.apply(centre_I)
+        out.append(T)
+    return out
