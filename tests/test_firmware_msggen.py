@@ -312,3 +312,19 @@ def test_serialisation_is_byte_identical_to_genpy(
         want = data.hex() or "-"
         assert encoded[str(i)] == want, f"sample {i} ({name}): C++ serialisation differs from genpy"
         assert decoded[str(i)] == want, f"sample {i} ({name}): C++ decode/re-encode differs"
+
+
+def test_node_shim_checks_and_bad_msg_is_a_clear_error(tmp_path: Path, capsys):
+    shim = ROOT / "src" / "teleimpedance" / "nodes" / "gen_firmware_msgs"
+    result = subprocess.run(
+        [sys.executable, str(shim), "--check"], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    # a workspace whose message does not parse: exit 1, one line naming the file and line
+    msg_dir = tmp_path / "src" / "teleimpedance_msgs" / "msg"
+    msg_dir.mkdir(parents=True)
+    (msg_dir / "Broken.msg").write_text("uint8 fine\nfloat64[x] bad\n")
+    assert cli.main(["--root", str(tmp_path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Broken.msg:2" in err
+    assert not (tmp_path / "out").exists(), "nothing written on error"
