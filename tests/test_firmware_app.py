@@ -52,3 +52,18 @@ def test_app_keeps_the_link_settings_the_issue_asks_for():
     assert app.count("g_device->step()") == 1 and "xTaskCreatePinnedToCore(rosTask" in app
     main = (FIRMWARE / "src" / "main.cpp").read_text()
     assert len([line for line in main.splitlines() if line.strip()]) < 10, "main.cpp stays thin"
+
+
+def test_default_scaling_range_matches_the_teleop_config():
+    """The screen shows the factor with the host's map: the device defaults must be teleop's."""
+    import yaml
+
+    teleop = yaml.safe_load(
+        (FIRMWARE.parent / "src" / "teleimpedance" / "config" / "teleop.yaml").read_text()
+    )
+    header = FIRMWARE / "lib" / "teleimpedance_core" / "src" / "teleimpedance" / "scaling.h"
+    text = header.read_text()
+    lo = float(re.search(r"float min = ([0-9.]+)f;", text).group(1))
+    hi = float(re.search(r"float max = ([0-9.]+)f;", text).group(1))
+    assert (lo, hi) == (teleop["scaling_min"], teleop["scaling_max"])
+    assert "ScalingMap map = ScalingMap::kLinear;" in text  # teleop's map is linear
