@@ -59,9 +59,11 @@ def test_virtual_m5_state_haptic_disconnect_reconnect(test_node, start_node):
 
     ns = "/t_e2e"
     port = free_port()
-    bridge = start_node("m5_bridge", name="m5_bridge", args=[f"__ns:={ns}"], params={"port": port})
+    bridge = start_node(
+        "m5_bridge", name="m5_bridge_e2e", args=[f"__ns:={ns}"], params={"port": port}
+    )
     device = start_node(
-        "virtual_m5", name="virtual_m5", args=[f"__ns:={ns}"], params={"port": port}
+        "virtual_m5", name="virtual_m5_e2e", args=[f"__ns:={ns}"], params={"port": port}
     )
     state = Collector(f"{ns}/interface/state", InterfaceState)
     connected = Collector(f"{ns}/interface/connected", Bool)
@@ -105,12 +107,12 @@ def test_virtual_m5_state_haptic_disconnect_reconnect(test_node, start_node):
 
     # The device comes back, then the bridge restarts: the device reconnects on its own.
     device = start_node(
-        "virtual_m5", name="virtual_m5", args=[f"__ns:={ns}"], params={"port": port}
+        "virtual_m5", name="virtual_m5_e2e", args=[f"__ns:={ns}"], params={"port": port}
     )
     wait_for(lambda: connected.msgs[-1].data, 20.0)
     bridge.stop()
     n_before, n_conn = len(state.msgs), len(connected.msgs)
-    start_node("m5_bridge", name="m5_bridge", args=[f"__ns:={ns}"], params={"port": port})
+    start_node("m5_bridge", name="m5_bridge_e2e", args=[f"__ns:={ns}"], params={"port": port})
     wait_for(lambda: any(m.data for m in connected.msgs[n_conn:]), 20.0)
     wait_for(lambda: len(state.msgs) > n_before + 20, 10.0)
     assert device.alive()
@@ -192,7 +194,7 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
     rospy.set_param(f"{ns}/mixed", {"a": 1})
     bridge = start_node(
         "m5_bridge",
-        name="m5_bridge",
+        name="m5_bridge_script",
         args=[f"__ns:={ns}"],
         params={
             "port": port,
@@ -226,11 +228,17 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
     wait_for(lambda: connected.msgs and connected.msgs[-1].data, 5.0)
 
     # md5 mismatch: one clear error, that id refused, no renegotiation storm, session survives.
-    for i in range(50):
-        dev.call(dev.node.publish, 1, _string_payload(f"bad {i}"))
-        dev.call(dev.node.publish, 0, _string_payload(f"good {i}"))
-    wait_for(lambda: len(chatter.msgs) >= 50, 5.0)
-    assert chatter.msgs[-1].data == "good 49"
+    sent = [0]
+
+    def pairs() -> bool:  # repeated until seen: the first ones may precede the subscription
+        for _ in range(10):
+            dev.call(dev.node.publish, 1, _string_payload(f"bad {sent[0]}"))
+            dev.call(dev.node.publish, 0, _string_payload(f"good {sent[0]}"))
+            sent[0] += 1
+        return len(chatter.msgs) >= 50
+
+    wait_for(pairs, 10.0, interval=0.01)
+    wait_for(lambda: chatter.msgs[-1].data == f"good {sent[0] - 1}", 5.0)
     wait_for(lambda: "md5 mismatch" in bridge.log_text(), 5.0)
     assert bridge.log_text().count("md5 mismatch") == 1
     assert "cannot create the ROS publisher for 'dev/not a name!'" in bridge.log_text()
@@ -327,7 +335,7 @@ def test_serial_path_over_pty(test_node, start_node):
     tty.setraw(master)
     bridge = start_node(
         "m5_bridge",
-        name="m5_bridge",
+        name="m5_bridge_serial",
         args=[f"__ns:={ns}"],
         params={"transport": "serial", "serial_port": os.ttyname(slave), "serial_boot_delay": 0.0},
     )
@@ -378,3 +386,63 @@ def test_serial_path_over_pty(test_node, start_node):
     os.close(master)
     for c in (state, connected):
         c.close()
+
+
+def test_two_devices_side_by_side_and_oldest_replaced(test_node, start_node):
+    import rospy
+    from std_msgs.msg import String
+
+    ns = "/t_multi"
+    port = free_port()
+    bridge = start_node(
+        "m5_bridge",
+        name="m5_bridge_multi",
+        args=[f"__ns:={ns}"],
+        params={"port": port, "max_devices": 2},
+    )
+    chatter = Collector(f"{ns}/dev/chatter", String)
+    inbox: dict[int, list[bytes]] = {0: [], 1: [], 2: []}
+
+    def factory_for(i):
+        def factory(send):
+            return DeviceNode(
+                send,
+                publishers=[EndpointSpec("dev/chatter", "std_msgs/String", String._md5sum)],
+                subscribers=[
+                    (EndpointSpec("dev/cmd", "std_msgs/String", String._md5sum), inbox[i].append)
+                ],
+            )
+
+        return factory
+
+    devs = []
+    for i in range(2):
+        devs.append(ScriptedDevice(factory_for(i), sock=wait_for(lambda: _try_connect(port), 15.0)))
+        wait_for(lambda d=devs[-1]: d.node.configured, 10.0)
+
+    def both_published() -> bool:  # repeated: the first ones may precede the subscription
+        for i, dev in enumerate(devs):
+            dev.call(dev.node.publish, 0, _string_payload(f"from {i}"))
+        return {m.data for m in chatter.msgs} >= {"from 0", "from 1"}
+
+    wait_for(both_published, 10.0, interval=0.1)
+    cmd = rospy.Publisher(f"{ns}/dev/cmd", String, queue_size=10)
+    wait_for(lambda: cmd.get_num_connections() > 0, 5.0)
+
+    def both_got() -> bool:
+        cmd.publish(String("hi"))
+        return bool(inbox[0]) and bool(inbox[1])
+
+    wait_for(both_got, 5.0, interval=0.1)
+    # A third connection replaces the oldest session; the second keeps running.
+    devs.append(ScriptedDevice(factory_for(2), sock=wait_for(lambda: _try_connect(port), 5.0)))
+    wait_for(lambda: devs[2].node.configured, 10.0)
+    devs[0].thread.join(5.0)
+    assert not devs[0].thread.is_alive()
+    assert devs[1].thread.is_alive()
+    devs[1].call(devs[1].node.publish, 0, _string_payload("second still here"))
+    wait_for(lambda: chatter.msgs[-1].data == "second still here", 5.0)
+    assert bridge.log_text().count("replaced by a new connection") == 1
+    for dev in devs:
+        dev.close()
+    chatter.close()

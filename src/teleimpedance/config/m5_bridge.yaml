@@ -3,6 +3,7 @@ transport: tcp              # "tcp" (server, the Core2 over WiFi) or "serial" (U
 port: 11411                 # [TCP port] rosserial's usual port
 bind: ""                    # listen address; "" = all interfaces (the device comes over WiFi)
 allowed_addresses: []       # peer IPv4 addresses allowed to connect; [] = anyone
+max_devices: 1              # simultaneous TCP sessions; one more connection replaces the oldest (takeover)
 serial_port: /dev/ttyUSB0   # serial device (transport: serial)
 baud: 115200                # [baud] serial rate (must match nh.getHardware()->setBaud on the device)
 serial_boot_delay: 0.5      # [s] wait after opening the port (opening may reset the ESP32)

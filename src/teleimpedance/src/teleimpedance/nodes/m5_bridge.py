@@ -41,6 +41,7 @@ class BridgeConfig:
     port: int = 11411
     bind: str = ""
     allowed_addresses: tuple[str, ...] = ()
+    max_devices: int = 1
     serial_port: str = "/dev/ttyUSB0"
     baud: int = 115200
     serial_boot_delay: float = 0.5
@@ -112,6 +113,8 @@ class BridgeConfig:
             raise bad("serial_boot_delay", "must be >= 0 s")
         if self.baud <= 0:
             raise bad("baud", "must be > 0")
+        if self.max_devices < 1:
+            raise bad("max_devices", "must be >= 1")
         if self.queue_size < 1:
             raise bad("queue_size", "must be >= 1")
         for key in ("keepalive_idle", "keepalive_interval", "keepalive_count"):
@@ -226,9 +229,9 @@ class M5Bridge:
     Publishers and subscribers are created from the device's TopicInfo with the real genpy
     classes after an md5 check; time requests are answered at once with ROS time; parameter
     requests always get an answer; device logs go to rosout prefixed ``[device_name]``; tx-stop is
-    sent once on shutdown. One device at a time: a new connection (allowed by
-    ``~allowed_addresses``) takes over from the current one, so a device that reconnects after a
-    WiFi drop is served at once.
+    sent once on shutdown. One device at a time by default (``~max_devices``): a new connection
+    (allowed by ``~allowed_addresses``) takes over from the oldest one, so a device that
+    reconnects after a WiFi drop is served at once.
 
     Subscribed topics:
         any topic the device declares as subscriber (ours: ``interface/haptic``, std_msgs/Float32),
@@ -245,6 +248,7 @@ class M5Bridge:
         ~transport (str, "tcp"): "tcp" (server) or "serial".
         ~port (int, 11411): TCP port. ~bind (str, "" = all interfaces): listen address.
         ~allowed_addresses (list of str, [] = anyone): peer IPs allowed to connect.
+        ~max_devices (int, 1): simultaneous TCP sessions; one more connection replaces the oldest.
         ~serial_port (str, /dev/ttyUSB0), ~baud (int, 115200),
         ~serial_boot_delay (float, s, 0.5): wait after opening the port before the topic request.
         ~device_name (str, "m5"): prefix of device logs and diagnostics name.
@@ -264,10 +268,12 @@ class M5Bridge:
     def __init__(self, config: BridgeConfig) -> None:
         self.config = config
         self._lock = threading.RLock()
-        self._link: _Link | None = None
+        self._links: list[_Link] = []  # live sessions, oldest first
+        self._connected_value: bool | None = None
         self._publishers: dict[str, tuple[str, rospy.Publisher]] = {}
         self._subscribers: dict[str, tuple[str, rospy.Subscriber]] = {}
-        self._routes: dict[str, tuple[_Link, int, str]] = {}  # ROS topic -> (link, device id, md5)
+        # ROS topic -> [(link, device subscriber id, md5)]: who gets what ROS publishes there
+        self._routes: dict[str, list[tuple[_Link, int, str]]] = {}
         self._totals: dict[str, int] = {}
         self._extra = {
             "sessions": 0,
@@ -280,7 +286,7 @@ class M5Bridge:
         self._stop = threading.Event()
         self._server: socket.socket | None = None
         self._connected_pub = rospy.Publisher("interface/connected", Bool, queue_size=1, latch=True)
-        self._connected_pub.publish(Bool(False))
+        self._update_connected()
         self._diag_pub = rospy.Publisher("diagnostics", DiagnosticArray, queue_size=5)
         rospy.on_shutdown(self.shutdown)
         if config.transport == "tcp":
@@ -386,13 +392,12 @@ class M5Bridge:
             link.transport.write, _LinkHandler(self, link), self.config.session_config()
         )
         with self._lock:
-            old = self._link
-            self._link = link
+            self._links.append(link)
             self._extra["sessions"] += 1
-        if old is not None:
+            excess = len(self._links) - self.config.max_devices
+            replaced = self._links[:excess] if excess > 0 else []
+        for old in replaced:  # takeover: the oldest session gives way (half-open WiFi)
             self._end_link(old, f"replaced by a new connection from {link.transport.name}")
-            if old.announced:
-                self._publish_connected(False)
         rospy.loginfo(f"m5_bridge: device connected on {link.transport.name}")
         session = link.session
         reason: str | None = None
@@ -408,8 +413,7 @@ class M5Bridge:
                     session.feed(data, now)
                 if not link.announced and session.state == ACTIVE:
                     link.announced = True
-                    if self._link is link:
-                        self._publish_connected(True)
+                    self._update_connected()
                 reason = session.poll(now)
         except OSError as exc:
             reason = f"transport error: {exc}"
@@ -434,25 +438,29 @@ class M5Bridge:
             link.closed = True
             assert link.session is not None
             link.session.close(reason)
-            for topic in [t for t, r in self._routes.items() if r[0] is link]:
-                del self._routes[topic]
-            current = self._link is link
-            if current:
-                self._link = None
+            for topic in list(self._routes):
+                self._routes[topic] = [r for r in self._routes[topic] if r[0] is not link]
+            if link in self._links:
+                self._links.remove(link)
             self._accumulate(link.session)
         try:
             link.transport.close()
         except OSError:
             pass
-        if current:
-            self._publish_connected(False)
+        self._update_connected()
         rospy.logwarn(f"m5_bridge: session on {link.transport.name} ended: {reason}")
 
-    def _publish_connected(self, value: bool) -> None:
-        try:
-            self._connected_pub.publish(Bool(value))
-        except rospy.ROSException:
-            pass  # shutting down
+    def _update_connected(self) -> None:
+        """Publish interface/connected when it changes: true while any device has announced."""
+        with self._lock:
+            value = any(lk.announced and not lk.closed for lk in self._links)
+            if value == self._connected_value:
+                return
+            self._connected_value = value
+            try:
+                self._connected_pub.publish(Bool(value))
+            except rospy.ROSException:
+                pass  # shutting down
 
     def _accumulate(self, session: HostSession) -> None:
         for key, value in {**session.counters.as_dict(), **session.parser.stats.as_dict()}.items():
@@ -462,8 +470,9 @@ class M5Bridge:
         """Totals over every session so far, the current one included."""
         with self._lock:
             out = dict(self._totals)
-            link = self._link
-            if link is not None and link.session is not None and not link.closed:
+            for link in self._links:
+                if link.session is None or link.closed:
+                    continue
                 for key, value in {
                     **link.session.counters.as_dict(),
                     **link.session.parser.stats.as_dict(),
@@ -510,7 +519,8 @@ class M5Bridge:
                         tcp_nodelay=True,
                     )
                     self._subscribers[topic] = (info.message_type, sub)
-                self._routes[topic] = (link, info.topic_id, info.md5sum)
+                routes = [r for r in self._routes.get(topic, []) if r[0] is not link]
+                self._routes[topic] = [*routes, (link, info.topic_id, info.md5sum)]
         return None
 
     def _device_data(self, link: _Link, info: TopicInfo, payload: bytes) -> None:
@@ -538,22 +548,19 @@ class M5Bridge:
                 )
 
     def _ros_message(self, msg: rospy.AnyMsg, topic: str) -> None:
-        route = self._routes.get(topic)
-        if route is None:
-            return
-        link, topic_id, md5 = route
         header = getattr(msg, "_connection_header", None) or {}
-        sender_md5 = header.get("md5sum", md5)
-        if sender_md5 not in (md5, "*"):
-            self._extra["tx_wrong_type"] += 1
-            self._warn_once(
-                f"type:{topic}",
-                f"m5_bridge: {topic}: a publisher of type {header.get('type')} (md5 {sender_md5}) "
-                "does not match what the device expects; its messages are dropped",
-            )
-            return
-        if link.session is not None:
-            link.session.send_data(topic_id, msg._buff)
+        for link, topic_id, md5 in self._routes.get(topic, ()):
+            sender_md5 = header.get("md5sum", md5)
+            if sender_md5 not in (md5, "*"):
+                self._extra["tx_wrong_type"] += 1
+                self._warn_once(
+                    f"type:{topic}",
+                    f"m5_bridge: {topic}: a publisher of type {header.get('type')} (md5 "
+                    f"{sender_md5}) does not match what the device expects; its messages are dropped",
+                )
+                continue
+            if link.session is not None:
+                link.session.send_data(topic_id, msg._buff)
 
     def _warn_once(self, key: str, text: str) -> None:
         if key not in self._warned:
@@ -567,14 +574,16 @@ class M5Bridge:
             self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
-        link = self._link
+        links = list(self._links)
+        active = [lk for lk in links if lk.session is not None and lk.session.state == ACTIVE]
         status = DiagnosticStatus()
         status.name = f"m5_bridge: {self.config.device_name}"
-        status.hardware_id = link.transport.name if link is not None else ""
-        if link is None:
+        status.hardware_id = ", ".join(lk.transport.name for lk in links)
+        if not links:
             status.level, status.message = DiagnosticStatus.WARN, "no device connected"
-        elif link.session is not None and link.session.state == ACTIVE:
-            status.level, status.message = DiagnosticStatus.OK, "connected"
+        elif active:
+            status.level = DiagnosticStatus.OK
+            status.message = "connected" if len(active) == 1 else f"{len(active)} devices connected"
         else:
             status.level, status.message = DiagnosticStatus.WARN, "negotiating"
         status.values = [KeyValue(k, str(v)) for k, v in sorted(self.counters().items())]
@@ -591,11 +600,12 @@ class M5Bridge:
         if self._shutdown_done:
             return
         self._shutdown_done = True
-        link = self._link
-        if link is not None and link.session is not None:
-            link.session.stop()  # before _stop: the serial thread closes its port on _stop
+        links = list(self._links)
+        for link in links:
+            if link.session is not None:
+                link.session.stop()  # before _stop: the serial thread closes its port on _stop
         self._stop.set()
-        if link is not None:
+        for link in links:
             self._end_link(link, "bridge shutting down")
         if self._server is not None:
             self._server.close()
