@@ -14,6 +14,7 @@ through ``on_event`` (not at 1 kHz).
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import pybullet
-from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.sim import scene as scn
@@ -30,6 +30,24 @@ from teleimpedance.sim.controller import CartesianImpedanceController, Controlle
 LOG = logging.getLogger(__name__)
 
 JOINT_NAMES = (*scn.ARM_JOINT_NAMES, *scn.FINGER_JOINT_NAMES)
+
+
+class _Client:
+    """pybullet's functions bound to one physics client.
+
+    Like pybullet_utils' BulletClient, but each bound function is made once and cached (BulletClient
+    builds a new partial on every call, a measurable cost at 1 kHz).
+    """
+
+    def __init__(self, connection_mode: int) -> None:
+        self._client = pybullet.connect(connection_mode)
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(pybullet, name)
+        if callable(attr):
+            attr = functools.partial(attr, physicsClientId=self._client)
+        setattr(self, name, attr)
+        return attr
 
 
 class SimConfigError(ValueError):
@@ -158,7 +176,7 @@ class SimRobot:
     ) -> None:
         self.cfg = config if isinstance(config, SimConfig) else SimConfig.from_dict(config)
         self.on_event = on_event or LOG.warning
-        self.bullet = BulletClient(connection_mode=pybullet.DIRECT)
+        self.bullet = _Client(pybullet.DIRECT)
         self.client = self.bullet._client
         self.dt = self.cfg.time_step
         self.ctrl = CartesianImpedanceController(
@@ -189,12 +207,29 @@ class SimRobot:
         # Default velocity motors off, or TORQUE_CONTROL fights them.
         b.setJointMotorControlArray(h.robot, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * 7)
         b.enableJointForceTorqueSensor(h.robot, h.hand_link, True)
+        # The two fingers are coupled like the real hand's mechanism (the URDF's <mimic> is
+        # ignored by pybullet): without this the grasped peg slides sideways with the finger pair.
+        f1, f2 = h.finger_joints
+        gear = b.createConstraint(
+            h.robot, f1, h.robot, f2, pybullet.JOINT_GEAR, [1.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3
+        )
+        b.changeConstraint(gear, gearRatio=-1.0, erp=0.1, maxForce=200.0)
         info = b.getDynamicsInfo(h.robot, h.hand_link)
         self._hand_com_local = np.asarray(info[3])  # COM in the link frame (inertial frame)
         self._ee_masses = [
             (link, b.getDynamicsInfo(h.robot, link)[0]) for link in (h.hand_link, *h.finger_joints)
         ]
         self.ee_mass = float(sum(m for _, m in self._ee_masses))
+        # Centre of mass of hand + fingers in the hand frame: constant, as the coupled fingers
+        # move symmetrically.
+        hand_ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
+        hand_rot = Rotation.from_quat(hand_ls[5])
+        com = np.zeros(3)
+        for link, mass in self._ee_masses:
+            com += mass * np.asarray(
+                b.getLinkState(h.robot, link, computeForwardKinematics=True)[0]
+            )
+        self._ee_com_local = hand_rot.inv().apply(com / self.ee_mass - np.asarray(hand_ls[4]))
         self.time = self._t0
         self.steps = 0
         self._read_state()
@@ -339,6 +374,7 @@ class SimRobot:
         self.position = np.asarray(ls[4])
         self.quaternion = np.asarray(ls[5])
         self.rotation = Rotation.from_quat(self.quaternion)
+        self._rot_matrix = np.asarray(b.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
         self._com_world = np.asarray(ls[0])
         self._ft = np.asarray(b.getJointState(h.robot, h.hand_link)[2])
 
@@ -363,11 +399,11 @@ class SimRobot:
         external = -support - gravity of the hand subtree (the hand's own weight removed; what the
         fingers hold counts as external, like franka's O_F_ext_hat_K without a configured load).
         """
-        b, h = self.bullet, self.h
-        f_support = self.rotation.apply(self._ft[:3])
+        rot = self._rot_matrix
+        f_support = rot @ self._ft[:3]
         # pybullet reports the moment about the hand link's centre of mass: move it to the origin.
         c = self._com_world - self.position
-        m_support = self.rotation.apply(self._ft[3:]) + np.array(
+        m_support = rot @ self._ft[3:] + np.array(
             [
                 c[1] * f_support[2] - c[2] * f_support[1],
                 c[2] * f_support[0] - c[0] * f_support[2],
@@ -377,13 +413,9 @@ class SimRobot:
         g = np.array([0.0, 0.0, self.cfg.gravity])
         f_g = self.ee_mass * g
         # Gravity moment about the hand origin: r_com x (m g), g along z only.
-        rx = ry = 0.0
-        for link, mass in self._ee_masses:
-            com = b.getLinkState(h.robot, link)[0]
-            rx += mass * (com[0] - self.position[0])
-            ry += mass * (com[1] - self.position[1])
-        gz = self.cfg.gravity
-        m_g = np.array([ry * gz, -rx * gz, 0.0])
+        r = rot @ self._ee_com_local
+        mgz = self.ee_mass * self.cfg.gravity
+        m_g = np.array([r[1] * mgz, -r[0] * mgz, 0.0])
         raw = np.concatenate([-f_support - f_g, -m_support - m_g])
         self._wrench_raw = raw
         self.wrench = self.wrench + self._wrench_alpha * (raw - self.wrench)

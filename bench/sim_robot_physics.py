@@ -1,0 +1,95 @@
+"""Benchmark: physics + Cartesian impedance controller of SimRobot, against pure stepSimulation.
+
+Prints, for the same scene and the same run (so machine load affects both alike):
+- the baseline: bare ``stepSimulation`` of the same scene, the arm held in the ready posture by
+  pybullet's default joint motors (no Python in the loop) [steps/s];
+- the full SimRobot step (state read, Jacobian, inverse dynamics, task inertia every N steps,
+  impedance law, filters, torque limits, wrench estimate, physics) while tracking a moving target,
+  as a real-time factor (sim seconds per wall second at 1 kHz; target >= 5) and as a ratio to
+  the baseline;
+- optionally the cost of publishing-side reads (joint_state, ee_pose, object_poses, task_state)
+  at the node's default 200 Hz.
+
+Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 5]`` (one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pybullet
+
+from teleimpedance.sim import scene
+from teleimpedance.sim.robot import SimRobot
+
+
+def baseline(cfg: scene.SceneConfig, steps: int) -> float:
+    """Bare stepSimulation of the same scene, the arm held by pybullet's default joint motors
+    (no Python control at all) [steps/s]."""
+    cid = pybullet.connect(pybullet.DIRECT)
+    try:
+        pybullet.setGravity(0, 0, -9.81, physicsClientId=cid)
+        pybullet.setTimeStep(0.001, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=cid)
+        scene.build_scene(cid, cfg)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            pybullet.stepSimulation(physicsClientId=cid)
+        return steps / (time.perf_counter() - t0)
+    finally:
+        pybullet.disconnect(cid)
+
+
+def controlled(seconds: float, with_reads: bool) -> tuple[float, int]:
+    """SimRobot tracking a 5 cm circle at 0.5 Hz [steps/s], and the torque saturation count."""
+    sim = SimRobot(scene.load_config())
+    p0, q0 = sim.ee_pose()
+    k = np.array([800.0] * 3 + [40.0] * 3)
+    d = 2 * 0.707 * np.sqrt(k)
+    steps = int(seconds / sim.dt)
+    read_every = int(round(1.0 / (200.0 * sim.dt)))
+    t0 = time.perf_counter()
+    for i in range(steps):
+        if i % 10 == 0:  # commands at 100 Hz, like teleop
+            a = 2 * np.pi * 0.5 * sim.time
+            sim.set_command(p0 + 0.05 * np.array([0.0, np.sin(a), 1 - np.cos(a)]), q0, k, d)
+        sim.step(1)
+        if with_reads and i % read_every == 0:
+            sim.joint_state()
+            sim.ee_pose()
+            sim.object_poses()
+            sim.task_state()
+    rate = steps / (time.perf_counter() - t0)
+    sat = sim.saturated_steps
+    sim.close()
+    return rate, sat
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
+    args = parser.parse_args()
+    cfg = scene.SceneConfig.from_dict(scene.load_config()["scene"])
+    steps = int(args.seconds / 0.001)
+    base = baseline(cfg, steps)
+    ctrl, sat = controlled(args.seconds, with_reads=False)
+    reads, _ = controlled(args.seconds, with_reads=True)
+    print(
+        f"baseline stepSimulation (scene, no control): {base:8.0f} steps/s  = {base / 1000:5.1f}x real time"
+    )
+    print(
+        f"physics + impedance controller:             {ctrl:8.0f} steps/s  = {ctrl / 1000:5.1f}x real time (target >= 5x)"
+    )
+    print(
+        f"  + state reads at 200 Hz (node side):       {reads:8.0f} steps/s  = {reads / 1000:5.1f}x real time"
+    )
+    print(
+        f"controller cost vs baseline: {base / ctrl:4.2f}x the time of a bare step; {1e6 / ctrl:5.0f} us/step"
+    )
+    print(f"torque-saturated steps while tracking: {sat}")
+
+
+if __name__ == "__main__":
+    main()
