@@ -14,6 +14,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+_NEXT = np.array([1, 2, 3, 0])
+_PREV = np.array([3, 0, 1, 2])
+_UNIT = np.linspace(-1.0, 1.0, 17)  # profile samples across an edge, in units of its half-length
+
 
 def refine_corners_by_edges(
     gray: np.ndarray,
@@ -54,17 +58,17 @@ def refine_markers_by_edges(
     m = c.shape[0]
     if m == 0:
         return c.copy()
-    b = np.roll(c, -1, axis=1)
+    b = c[:, _NEXT]
     vec = b - c
     side = np.linalg.norm(vec, axis=2)  # (M, 4)
     d = vec / np.maximum(side, 1e-9)[..., None]
     n = np.stack([d[..., 1], -d[..., 0]], axis=2)  # outward normal for clockwise corners
     # Profile half-length per side: well inside the one-cell black border and the white margin
     # outside it, whose thickness across a side follows the length of the neighbouring sides.
-    across = np.minimum(np.roll(side, 1, axis=1), np.roll(side, -1, axis=1))
-    half = np.clip(across / 12.0, 1.0, 4.0)  # (M, 4)
-    steps = 17
-    unit = np.linspace(-1.0, 1.0, steps)
+    across = np.minimum(side[:, _PREV], side[:, _NEXT])
+    half = np.minimum(np.maximum(across / 12.0, 1.0), 4.0)  # (M, 4)
+    steps = len(_UNIT)
+    unit = _UNIT
     t = np.linspace(margin, 1.0 - margin, samples)
     base = c[:, :, None, :] + vec[:, :, None, :] * t[None, None, :, None]  # (M, 4, S, 2)
     off = half[..., None] * unit  # (M, 4, O)
@@ -98,7 +102,7 @@ def refine_markers_by_edges(
     ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=2)  # (M, 4, 2)
     # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
-    p1, d1 = np.roll(mean, 1, axis=1), np.roll(dirs, 1, axis=1)
+    p1, d1 = mean[:, _PREV], dirs[:, _PREV]
     p2, d2 = mean, dirs
     det = d1[..., 0] * (-d2[..., 1]) - d1[..., 1] * (-d2[..., 0])
     rhs = p2 - p1
@@ -106,7 +110,7 @@ def refine_markers_by_edges(
         np.abs(det) < 1e-6, 1.0, det
     )
     new = p1 + s1[..., None] * d1
-    fit_ok = (cnt >= 3) & np.roll(cnt >= 3, 1, axis=1) & (np.abs(det) >= 1e-6)
+    fit_ok = (cnt >= 3) & (cnt >= 3)[:, _PREV] & (np.abs(det) >= 1e-6)
     shift_ok = np.linalg.norm(new - c, axis=2) <= max_shift
     marker_ok = side.min(axis=1) >= min_side
     use = fit_ok & shift_ok & marker_ok[:, None]

@@ -37,7 +37,7 @@ from teleimpedance.tracking.geometry import (
 )
 
 PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
-_LM_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 10, 1e-8)
+_LM_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 6, 1e-7)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -255,6 +255,28 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
+def _score_candidates(
+    obj_I: np.ndarray, img: np.ndarray, cands: list[np.ndarray], K: np.ndarray, D: np.ndarray
+) -> list[tuple[float, int]]:
+    """(approximate RMS reprojection error [px], index) of every candidate, best first.
+
+    All candidates at once in normalised image coordinates (the image points undistorted once),
+    scaled by the focal length: exact for the pinhole part, enough to rank candidates.
+    """
+    if not cands:
+        return []
+    img_n = cv2.undistortPoints(img.reshape(-1, 1, 2), K, D).reshape(-1, 2)
+    Ts = np.asarray(cands)
+    Pc = np.einsum("nij,pj->npi", Ts[:, :3, :3], obj_I) + Ts[:, None, :3, 3]
+    z = Pc[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = Pc[..., :2] / z[..., None] - img_n[None]
+        rms = np.sqrt(np.mean(np.sum(d * d, axis=2), axis=1)) * float(K[0, 0])
+    rms[np.any(z <= 1e-6, axis=1) | ~np.isfinite(rms)] = np.inf
+    order = np.argsort(rms, kind="stable")
+    return [(float(rms[k]), int(k)) for k in order]
+
+
 class RigidSolver:
     """One PnP over all visible corners of the cube (see the module docstring)."""
 
@@ -357,7 +379,7 @@ class RigidSolver:
         prior: np.ndarray | None,
     ) -> RigidSolution | None:
         s = self.settings
-        scored = sorted(((_rms(obj, img, T, K, D), k) for k, T in enumerate(cands)))
+        scored = _score_candidates(obj, img, cands, K, D)
         picked: list[np.ndarray] = []
         worth = scored[0][0] * s.refine_ratio + s.refine_px if scored else math.inf
         for err, k in scored:
