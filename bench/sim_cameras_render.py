@@ -28,6 +28,9 @@ RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=15, help="frames per measurement")
+    ap.add_argument(
+        "--physics-cores", type=float, default=0.3, help="cores the paced physics uses (measured)"
+    )
     args = ap.parse_args()
     cfg = CamerasConfig.from_dict(yaml.safe_load(CONFIG.read_text()))
     print(f"cores: {os.cpu_count()}, load average at start: {os.getloadavg()}")
@@ -35,6 +38,7 @@ def main() -> None:
         f"{'renderer':8} {'robot':10} {'res':>8} {'camera':14} {'wall ms':>8} {'cpu ms':>7} {'x base':>7}"
     )
     base: dict[tuple, float] = {}
+    cpu_of: dict[tuple, float] = {}
     for backend in ("tiny", "egl"):
         for simplified in (True, False):
             try:
@@ -64,12 +68,25 @@ def main() -> None:
                         base[key] = cpu
                     ratio = cpu / base[key] if key in base else float("nan")
                     robot = "simplified" if simplified else "full"
+                    cpu_of[(backend, robot, w, h, cam.name)] = cpu
                     print(
                         f"{backend:8} {robot:10} {w}x{h:<4} {cam.name:14} {wall:8.1f} {cpu:7.1f} "
                         f"{ratio:7.2f}",
                         flush=True,
                     )
             mirror.close()
+    print(
+        f"capacity from CPU time (both cameras at the same rate, physics using "
+        f"{args.physics_cores} core, {os.cpu_count()} cores otherwise free):"
+    )
+    for (backend, robot, w, h, name), cpu in cpu_of.items():
+        if name != cfg.cameras[0].name or len(cfg.cameras) < 2:
+            continue
+        pair = cpu + cpu_of[(backend, robot, w, h, cfg.cameras[1].name)]
+        one = 1e3 / pair  # one process: the cameras in turn
+        cores_left = (os.cpu_count() or 1) - args.physics_cores
+        two = min(cores_left * 1e3 / pair, 1e3 / max(cpu, pair - cpu))  # one process per camera
+        print(f"  {backend:5} {robot:10} {w}x{h:<4} one process {one:6.1f} Hz, two {two:6.1f} Hz")
     print(f"load average at end: {os.getloadavg()}")
 
 

@@ -11,7 +11,7 @@
   <arg name="height" default="" doc="override: image height of both cameras [px]; empty = from config"/>
   <arg name="rate_hz" default="" doc="override: frame rate of both cameras [Hz of sim time]; empty = from config"/>
   <arg name="enabled" default="true" doc="start the camera renderer at all"/>
-  <arg name="split" default="false"
+  <arg name="split" default="true"
        doc="true: one renderer process per camera (uses two cores when free); false: one process, cameras in turn"/>
 
   <group if="$(arg enabled)">
