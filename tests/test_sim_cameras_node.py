@@ -134,3 +134,11 @@ def test_node_publishes_both_cameras(test_node, start_node):
     assert transforms["wrist_camera"].header.frame_id == "panda_hand"
     for sub in subs:
         sub.unregister()
+
+
+@pytest.mark.integration
+def test_node_refuses_a_bad_parameter_naming_it(test_node, start_node):
+    proc = start_node("sim_cameras", name="sim_cameras_bad", params={"renderer": "gpu"})
+    wait_for(lambda: not proc.alive(), 30)
+    assert proc.process.returncode != 0
+    assert "/sim_cameras_bad/renderer" in proc.log_text()
