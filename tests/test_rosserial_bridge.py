@@ -446,3 +446,49 @@ def test_two_devices_side_by_side_and_oldest_replaced(test_node, start_node):
     for dev in devs:
         dev.close()
     chatter.close()
+
+
+def test_virtual_m5_interactive_keys_over_a_terminal(roscore, test_node, start_node):
+    import subprocess
+    import sys
+
+    from rosharness import NODES_DIR
+
+    from teleimpedance_msgs.msg import InterfaceState
+
+    ns = "/t_keys"
+    port = free_port()
+    start_node("m5_bridge", name="m5_bridge_keys", args=[f"__ns:={ns}"], params={"port": port})
+    state = Collector(f"{ns}/interface/state", InterfaceState)
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            str(NODES_DIR / "virtual_m5"),
+            "--interactive",
+            f"__ns:={ns}",
+            "__name:=virtual_m5_keys",
+            f"_port:={port}",
+        ],
+        env=roscore.env(),
+        stdin=slave,
+        stdout=slave,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    os.close(slave)
+    try:
+        wait_for(lambda: len(state.msgs) >= 10, 20.0)
+        assert not state.msgs[-1].teleop_enabled
+        os.write(master, b"tqq")
+        wait_for(
+            lambda: state.msgs[-1].teleop_enabled and state.msgs[-1].fsr_translational == 820, 5.0
+        )
+        os.write(master, b"\x03")  # Ctrl-C in raw mode: the node stops itself
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        os.close(master)
+        state.close()

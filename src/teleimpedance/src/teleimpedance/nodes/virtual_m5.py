@@ -19,7 +19,8 @@ KEY_HELP = """virtual_m5 keys:
   t  teleop on/off          g  gripper open/close
   +  scaling up (=)         -  scaling down
   q/a  translational FSR up/down    w/s  rotational FSR up/down
-  0  both FSRs released     h  this help     x  quit the key reader (node keeps running)"""
+  0  both FSRs released     h  this help     x  quit the key reader (node keeps running)
+  Ctrl-C  stop the node"""
 
 
 @dataclass(frozen=True)
@@ -185,13 +186,16 @@ class VirtualM5Node:
         saved = termios.tcgetattr(fd)
         self._print(KEY_HELP)
         try:
-            tty.setcbreak(fd)
+            tty.setraw(fd)  # raw: one key at a time, no echo; Ctrl-C arrives as a byte
             while not rospy.is_shutdown():
                 ready, _, _ = select.select([fd], [], [], 0.1)
                 if not ready:
                     continue
                 key = os.read(fd, 1).decode(errors="ignore")
-                if key in ("\x03", "\x04") or not self.handle_key(key):
+                if key in ("\x03", "\x04"):  # Ctrl-C / Ctrl-D: stop the node, as Ctrl-C would
+                    rospy.signal_shutdown("Ctrl-C in the virtual_m5 terminal")
+                    break
+                if not self.handle_key(key):
                     break
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, saved)
