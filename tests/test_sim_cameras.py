@@ -202,3 +202,22 @@ def test_scheduler_paces_each_camera_on_state_time():
     # A camera that fell behind restarts instead of bursting.
     sched.rendered(0, 5.0)
     assert sched.next_camera(5.0) == 1 and sched.next_camera(5.01) == 1
+
+
+def test_an_unchanged_state_reuses_the_previous_frame(mirror):
+    cam = dataclasses.replace(
+        _config().cameras[1], intrinsics=CameraIntrinsics.from_fov(48, 36, 42.5)
+    )
+    mirror.set_joint_positions(ARM, READY)
+    first = mirror.render(cam, reuse_tolerance=1e-5)
+    jitter = list(READY)
+    jitter[3] += 1e-7  # far below a pixel
+    mirror.set_joint_positions(ARM, jitter)
+    assert mirror.render(cam, reuse_tolerance=1e-5) is first
+    assert mirror.render(cam, reuse_tolerance=0.0) is not first  # reuse off: rendered again
+    moved = list(READY)
+    moved[3] += 0.2
+    mirror.set_joint_positions(ARM, moved)
+    fresh = mirror.render(cam, reuse_tolerance=1e-5)
+    assert fresh is not first and not np.array_equal(fresh.rgb, first.rgb)
+    mirror.set_joint_positions(ARM, READY)

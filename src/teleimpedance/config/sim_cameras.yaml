@@ -6,6 +6,7 @@ width: 320                # default image width (px) of every camera
 height: 240               # default image height (px) of every camera
 rate_hz: 30.0             # default publishing rate (Hz) of every camera (cameras are rendered in turn)
 cameras: [static_camera, wrist_camera]   # cameras to render, in turn; each has a section below
+reuse_tolerance: 1.0e-5   # state unchanged by more than this (rad, m) since a camera's last frame -> republish that frame (0 = always render)
 nice: 10                  # niceness (0..19) added to the renderer process: physics gets the CPU first, frame rate gives way
 scene_config: ""          # YAML file whose "scene" section describes the scene ("" = config/sim_robot.yaml of this package)
 

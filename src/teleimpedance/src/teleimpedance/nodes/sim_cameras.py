@@ -58,6 +58,9 @@ class SimCamerasNode:
         ~<cam>/height, ~<cam>/rate_hz: per-camera overrides.
         ~scene_config (str, default "": the package's config/sim_robot.yaml): YAML file whose
         ``scene`` section describes the scene.
+        ~reuse_tolerance (float, rad or m, default 1e-5): a camera whose mirrored state (every
+        joint position, object pose component) moved by at most this since its previous frame
+        republishes that frame with the new stamp instead of rendering (0 = always render).
         ~nice (int, default 10): niceness added to this process at startup (0..19), so that on a
         busy machine the physics process gets the CPU first and the frame rate gives way.
     """
@@ -150,7 +153,9 @@ class SimCamerasNode:
         if index is None:
             return None
         cam = self.config.cameras[index]
-        image = self.mirror.render(cam, depth=self.config.publish_depth)
+        image = self.mirror.render(
+            cam, depth=self.config.publish_depth, reuse_tolerance=self.config.reuse_tolerance
+        )
         self.scheduler.rendered(index, stamp)
         self.frames[index] += 1
         rgb_pub, depth_pub, info_pub, info = self._pubs[index]

@@ -279,12 +279,15 @@ class CamerasConfig:
         simplified_robot: Render the Panda with its collision meshes as visuals (3.4k triangles
             instead of ~100k).
         publish_depth: Render and publish the depth images.
+        reuse_tolerance: Reuse a camera's previous frame when the mirrored state moved by at most
+            this (rad, m, quaternion components) since; 0 = always render.
     """
 
     cameras: tuple[CameraSpec, ...]
     renderer: str = "tiny"
     simplified_robot: bool = True
     publish_depth: bool = True
+    reuse_tolerance: float = 1e-5
 
     @classmethod
     def from_dict(cls, params: Mapping[str, Any], prefix: str = "") -> CamerasConfig:
@@ -317,7 +320,11 @@ class CamerasConfig:
                     str(name), section, key + "/", default_width, default_height, default_rate
                 )
             )
+        reuse = _get_float(params, "reuse_tolerance", 1e-5, prefix)
+        if not 0.0 <= reuse <= 1e-2:
+            raise CameraConfigError(f"{prefix}reuse_tolerance must be in [0, 0.01], got {reuse}")
         return cls(
+            reuse_tolerance=reuse,
             cameras=tuple(specs),
             renderer=renderer,
             simplified_robot=bool(params.get("simplified_robot", True)),

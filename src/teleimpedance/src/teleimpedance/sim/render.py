@@ -170,6 +170,18 @@ class SceneMirror:
             info = pybullet.getJointInfo(self.robot, j, physicsClientId=self.client)
             self.joint_index[info[1].decode()] = j
             self.link_index[info[12].decode()] = j
+        # The mirrored state (joint positions, object poses), to reuse a frame of an unchanged state.
+        self._q = np.array(
+            [
+                pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0]
+                for j in range(len(self.joint_index))
+            ]
+        )
+        self._poses = np.zeros((len(self.object_bodies), 7))
+        for k, body in enumerate(self.object_bodies):
+            p, q = pybullet.getBasePositionAndOrientation(body, physicsClientId=self.client)
+            self._poses[k] = [*p, *q]
+        self._cache: dict[str, tuple[np.ndarray, RenderedImage]] = {}
         if simplified:
             for name, j in [(ROBOT_BASE_FRAME, -1), *self.link_index.items()]:
                 pybullet.changeVisualShape(
@@ -191,6 +203,7 @@ class SceneMirror:
             if j is None or not np.isfinite(value):
                 continue
             pybullet.resetJointState(self.robot, j, float(value), physicsClientId=self.client)
+            self._q[j] = float(value)
             count += 1
         return count
 
@@ -201,7 +214,7 @@ class SceneMirror:
             poses: ``(position (m), quaternion xyzw)`` per object; extra entries are ignored, and
                 entries with non-finite values are skipped (the object keeps its last pose).
         """
-        for body, (pos, quat) in zip(self.object_bodies, poses, strict=False):
+        for k, (body, (pos, quat)) in enumerate(zip(self.object_bodies, poses, strict=False)):
             p = np.asarray(pos, dtype=float)
             q = np.asarray(quat, dtype=float)
             if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q)) and np.linalg.norm(q) > 0.5):
@@ -211,6 +224,7 @@ class SceneMirror:
             pybullet.resetBasePositionAndOrientation(
                 body, w_p.tolist(), w_r.as_quat().tolist(), physicsClientId=self.client
             )
+            self._poses[k] = [*w_p, *w_r.as_quat()]
 
     # ---------------------------------------------------------------- cameras
     def frame_pose_world(self, frame: str) -> tuple[np.ndarray, Rotation]:
@@ -236,10 +250,36 @@ class SceneMirror:
         inv = self.base_rotation.inv()
         return inv.apply(p_w - self.base_position), inv * r_w
 
-    def render(self, spec: CameraSpec, depth: bool = True) -> RenderedImage:
-        """Render one camera at the current mirrored state."""
+    def state_vector(self) -> np.ndarray:
+        """The mirrored state: joint positions (rad, m) then object poses (m, quaternion)."""
+        return np.concatenate([self._q, self._poses.ravel()])
+
+    def render(
+        self, spec: CameraSpec, depth: bool = True, reuse_tolerance: float = 0.0
+    ) -> RenderedImage:
+        """Render one camera at the current mirrored state.
+
+        Args:
+            spec: The camera.
+            depth: Also produce the metric depth image.
+            reuse_tolerance: When every joint position (rad, m) and object pose component differs
+                by at most this much from this camera's previous frame, return that frame
+                instead of rendering again (0 = always render). 1e-5 moves nothing by more than
+                a few hundredths of a pixel.
+        """
+        state = self.state_vector()
+        cached = self._cache.get(spec.name)
+        if (
+            reuse_tolerance > 0.0
+            and cached is not None
+            and (cached[1].depth is not None or not depth)
+            and float(np.max(np.abs(cached[0] - state))) <= reuse_tolerance
+        ):
+            return cached[1]
         pos, rot = self.camera_pose_world(spec)
-        return render_view(self.client, pos, rot, spec.intrinsics, egl=self.egl, depth=depth)
+        image = render_view(self.client, pos, rot, spec.intrinsics, egl=self.egl, depth=depth)
+        self._cache[spec.name] = (state, image)
+        return image
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""
