@@ -492,3 +492,19 @@ def test_virtual_m5_interactive_keys_over_a_terminal(roscore, test_node, start_n
             proc.wait()
         os.close(master)
         state.close()
+
+
+def test_bridge_startup_errors_are_clear(test_node, start_node):
+    holder = socket.socket()
+    holder.bind(("0.0.0.0", 0))
+    holder.listen(1)
+    busy = holder.getsockname()[1]
+    try:
+        taken = start_node("m5_bridge", name="m5_bridge_busy", params={"port": busy})
+        bad = start_node("m5_bridge", name="m5_bridge_bad", params={"transport": "usb"})
+        assert taken.process.wait(timeout=20) == 1
+        assert bad.process.wait(timeout=20) == 2
+    finally:
+        holder.close()
+    assert f"cannot listen on all interfaces, TCP port {busy}" in taken.log_text()
+    assert "/m5_bridge_bad/transport = 'usb': must be 'tcp' or 'serial'" in bad.log_text()

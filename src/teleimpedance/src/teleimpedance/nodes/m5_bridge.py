@@ -166,9 +166,10 @@ class _TcpTransport:
 
 
 class _SerialTransport:
-    def __init__(self, port: Any) -> None:
+    def __init__(self, port: Any, quiet: bool = False) -> None:
         self.port = port
         self.name = f"serial://{port.port}"
+        self.quiet = quiet  # a re-session on an open port: only log what happened in it
 
     def read(self, timeout: float) -> bytes | None:
         if self.port.timeout != timeout:  # setting it reconfigures the port (tcsetattr)
@@ -306,7 +307,15 @@ class M5Bridge:
     def _listen(self) -> socket.socket:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        srv.bind((self.config.bind, self.config.port))
+        try:
+            srv.bind((self.config.bind, self.config.port))
+        except OSError as exc:
+            srv.close()
+            where = self.config.bind or "all interfaces"
+            raise RuntimeError(
+                f"cannot listen on {where}, TCP port {self.config.port} "
+                f"(~port, ~bind): {exc.strerror or exc}"
+            ) from None
         srv.listen(4)
         # Explicit timeout: never inherit rospy's socket.setdefaulttimeout(60).
         srv.settimeout(0.2)
@@ -377,8 +386,10 @@ class M5Bridge:
             self._stop.wait(self.config.serial_boot_delay)
             try:
                 port.reset_input_buffer()
+                quiet = False
                 while not self._stop.is_set():
-                    link = _Link(_SerialTransport(port))
+                    link = _Link(_SerialTransport(port, quiet))
+                    quiet = True
                     reason = self._run_link(link)
                     if reason is not None and reason.startswith("transport error"):
                         break
@@ -398,7 +409,8 @@ class M5Bridge:
             replaced = self._links[:excess] if excess > 0 else []
         for old in replaced:  # takeover: the oldest session gives way (half-open WiFi)
             self._end_link(old, f"replaced by a new connection from {link.transport.name}")
-        rospy.loginfo(f"m5_bridge: device connected on {link.transport.name}")
+        if not getattr(link.transport, "quiet", False):
+            rospy.loginfo(f"m5_bridge: session started on {link.transport.name}")
         session = link.session
         reason: str | None = None
         try:
@@ -448,7 +460,13 @@ class M5Bridge:
         except OSError:
             pass
         self._update_connected()
-        rospy.logwarn(f"m5_bridge: session on {link.transport.name} ended: {reason}")
+        # A serial port with no device answering would otherwise log every silent_timeout.
+        log = (
+            rospy.logdebug
+            if getattr(link.transport, "quiet", False) and not link.announced
+            else rospy.logwarn
+        )
+        log(f"m5_bridge: session on {link.transport.name} ended: {reason}")
 
     def _update_connected(self) -> None:
         """Publish interface/connected when it changes: true while any device has announced."""
@@ -618,5 +636,9 @@ def main() -> None:
     except ValueError as exc:
         rospy.logfatal(str(exc))
         raise SystemExit(2) from None
-    M5Bridge(config)
+    try:
+        M5Bridge(config)
+    except RuntimeError as exc:
+        rospy.logfatal(f"m5_bridge: {exc}")
+        raise SystemExit(1) from None
     rospy.spin()
