@@ -318,7 +318,7 @@ def test_extrinsics_measured_from_a_table_marker(tmp_path):
 def test_cube_sheet_is_true_scale_and_folds_into_the_geometry(tmp_path, cube):
     from teleimpedance.tracking.sheet import main
 
-    dpi = 200
+    dpi = 150
     assert (
         main(
             [
@@ -374,3 +374,22 @@ def test_params_errors_name_the_parameter():
         dataclass_from_params(TrackerConfig, {"gate_speed": "fast"}, "/trk/")
     with pytest.raises(ParamError, match="fusion"):
         dataclass_from_params(TrackerConfig, {"fusion": "average"}, "/trk/")
+
+
+def test_debug_image_shows_detections_and_axes(cube, renderer):
+    from teleimpedance.tracking.tracker import draw_debug
+
+    tracker = CubeTracker(cube, T_WhC, TrackerConfig())
+    gray = renderer.render(T_CWh @ np.eye(4))
+    res = tracker.process(gray, CAM.K, CAM.D, 0.0)
+    assert res.valid
+    img = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
+    out = draw_debug(img.copy(), res, CAM.K, CAM.D, T_CWh)
+    colour = (np.abs(out.astype(int) - img.astype(int)).sum(axis=2) > 0) & (
+        np.ptp(out.astype(int), axis=2) > 60
+    )
+    assert colour.sum() > 200  # coloured marker outlines and axes were drawn
+    lost = draw_debug(
+        img.copy(), tracker.process(renderer.render(None), CAM.K, CAM.D, 0.1), CAM.K, CAM.D, T_CWh
+    )
+    assert (lost[:, :, 2].astype(int) - lost[:, :, 1]).max() > 100  # red "lost" text

@@ -164,3 +164,12 @@ def test_webcam_reports_a_missing_device_clearly(start_node, test_node):
     log = proc.log_text()
     assert "/dev/video97" in log and "does not exist" in log
     assert "trk_webcam_missing/device" in log
+
+
+@pytest.mark.integration
+def test_tracker_rejects_a_bad_parameter_naming_it(start_node, test_node):
+    proc = start_node("aruco_tracker", name="trk_bad_param", params={"fusion": "average"})
+    wait_for(lambda: not proc.alive(), 20.0)
+    assert proc.process.returncode != 0
+    log = proc.log_text()
+    assert "/trk_bad_param/" in log and "fusion" in log and "average" in log
