@@ -157,3 +157,18 @@ def test_bad_config_is_rejected():
         OperatorConfig(fsr_low=4000, fsr_high=100)
     with pytest.raises(ValueError, match="scaling_slider"):
         OperatorConfig(scaling_slider=2.0)
+
+
+def test_phase_recognition_on_the_closed_loop_output():
+    from teleimpedance.operator.phases import phase_sequence, shows_four_phases, stiffness_levels
+
+    _op, _world, phases, k, _t = run(seed=-1)
+    cfg = TeleopConfig()
+    lt = (cfg.fsr_translational.k_min, cfg.fsr_translational.k_max)
+    lr = (cfg.fsr_rotational.k_min, cfg.fsr_rotational.k_max)
+    times = np.arange(len(k)) / 30.0
+    runs = phase_sequence(stiffness_levels(k, lt, lr), times)
+    assert shows_four_phases(runs), runs
+    # A demonstration without the carrying phase is not recognised.
+    flat = np.tile([150.0] * 3 + [10.0] * 3, (len(k), 1))
+    assert not shows_four_phases(phase_sequence(stiffness_levels(flat, lt, lr), times))

@@ -227,7 +227,9 @@ def run_until(core, t0, t1, hand_fn, st_fn, tracking_fn=lambda t: True, feed_sta
         core.on_tracking(t, tracking)
         if tracking:
             core.on_interface_pose(t, hand_fn(t))
-        outs.append(core.step(t))
+        out = core.step(t)
+        core.on_robot_pose(t, out.pose)  # an ideal robot: it is where it is commanded
+        outs.append(out)
         t += 0.01
     return outs
 
@@ -261,6 +263,7 @@ def test_stale_pose_holds():
         if t < 0.4:
             core2.on_interface_pose(t, hand_at(0.1 * t))
         outs.append(core2.step(t))
+        core2.on_robot_pose(t, outs[-1].pose)
     assert not outs[45].holding
     assert outs[60].holding and outs[60].reason.startswith("interface pose stale")
     assert np.allclose(outs[99].pose.position, outs[60].pose.position)
@@ -324,6 +327,31 @@ def test_gripper_command_on_change_only():
     grips = [o.gripper for o in outs if o.gripper is not None]
     assert [g.closed for g in grips] == [False, True]
     assert grips[0].width == pytest.approx(0.08) and grips[1].width == 0.0
+
+
+def test_a_fault_stops_a_lagging_robot_where_it_is_but_teleop_off_holds_the_command():
+    lag = np.array([-0.04, 0.0, 0.0])  # the robot is 4 cm behind the moving command
+    for fault in (True, False):
+        core = make_core(max_speed=100.0)
+        out = None
+        for i in range(21):
+            t = i * 0.01
+            core.on_interface_state(t, state(teleop=not (fault is False and i >= 20)))
+            if not (fault and i >= 20):
+                core.on_interface_pose(t, hand_at(0.2 * t))
+            if out is not None:
+                core.on_robot_pose(t, Pose(out.pose.position + lag, out.pose.rotation))
+            core.on_wrench(t, np.array([0.0, 0.0, -3.0]))  # a carried 0.3 kg load
+            prev, out = out, core.step(t + (0.3 if fault and i >= 20 else 0.0))
+        if fault:
+            assert out.reason == "interface pose stale"
+            k = out.stiffness[2]
+            expected = prev.pose.position + lag + np.array([0.0, 0.0, 3.0 / k])
+            # Stopped where the robot is (plus the load's static deflection), not 4 cm ahead.
+            assert np.allclose(out.pose.position, expected, atol=1e-9)
+        else:
+            assert out.reason == "teleop off"
+            assert np.linalg.norm(out.pose.position - prev.pose.position) < 1e-3
 
 
 # ---------------------------------------------------------------- haptic

@@ -297,6 +297,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demo: FAILED: {why}", file=sys.stderr)
         print(launch.tail(25), file=sys.stderr)
         print(f"demo: launch log {launch.log_path}; bags {[str(b) for b in bags]}", file=sys.stderr)
+        failure = {
+            "success": False,
+            "why": why,
+            "insertion_depth": watch.max_depth,
+            "seed": args.seed,
+        }
+        (run_dir / "summary.json").write_text(json.dumps(failure, indent=2))
         return 1
 
     dataset_dir = run_dir / "dataset"
@@ -335,11 +342,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
     wall = time.monotonic() - t_start
+    summary = {
+        "success": True,
+        "insertion_depth": watch.max_depth,
+        "final_depth": watch.depth,
+        "max_force": watch.max_force,
+        "bags": [str(b) for b in bags],
+        "dataset": [str(p) for p in exported],
+        "plot": str(plot_png) if exported else "",
+        "screen": str(png) if screen is not None else "",
+        "wall_time": wall,
+        "seed": args.seed,
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"demo: bag:      {', '.join(map(str, bags))}")
     if exported:
         print(f"demo: dataset:  {', '.join(map(str, exported))}")
         print(f"demo: plot:     {plot_png}")
     print(f"demo: screen:   {png if screen is not None else '(no feedback image received)'}")
+    print(f"demo: summary:  {run_dir / 'summary.json'}")
     print(f"demo: peak contact force {watch.max_force:.1f} N; wall time {wall:.0f} s")
     print(f"success: the peg is in the hole, insertion depth {1000 * watch.max_depth:.1f} mm")
     return 0

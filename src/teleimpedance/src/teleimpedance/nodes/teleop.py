@@ -158,11 +158,13 @@ class TeleopNode:
 
     def on_wrench(self, msg: WrenchStamped) -> None:
         now = rospy.get_time()
+        f = msg.wrench.force
+        with self.lock:
+            intensity = self.core.on_wrench(now, np.array([f.x, f.y, f.z]))
         if now - self.last_haptic < self.haptic_period and now >= self.last_haptic:
             return
         self.last_haptic = now
-        f = msg.wrench.force
-        self.pub_haptic.publish(Float32(self.core.haptic(np.array([f.x, f.y, f.z]))))
+        self.pub_haptic.publish(Float32(intensity))
 
     def on_timer(self, _event: Any) -> None:
         with self.lock:
@@ -174,7 +176,7 @@ class TeleopNode:
     def step(self, t: float) -> None:
         """Run the core at ROS time t and publish (caller holds the lock)."""
         out = self.core.step(t)
-        if out is None:
+        if out is None or rospy.is_shutdown():
             return
         self.last_publish = t
         msg = self.cmd_msg

@@ -123,6 +123,7 @@ def run_closed_loop(
                 )
             assert act is not None
             teleop.on_robot_pose(t, ee)
+            teleop.on_wrench(t, sim.wrench[:3])
             out = teleop.step(t)
             if out is not None:
                 sim.set_command(out.pose.position, out.pose.quat(), out.stiffness, out.damping)

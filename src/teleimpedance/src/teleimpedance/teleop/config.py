@@ -71,6 +71,7 @@ class TeleopConfig:
         state_timeout: hold when the last interface state is older than this [s].
         robot_timeout: the measured ee pose used to initialise the hold may be this old [s].
         require_connected: hold unless interface/connected reported true [bool].
+        fault_hold_max_offset: bound of the static-deflection shift of a fault hold, per axis [m].
         haptic_deadband: contact force below which there is no vibration [N].
         haptic_saturation: contact force at which the vibration saturates at 1 [N].
         haptic_gain_max: vibration intensity at saturation [1, 0..1].
@@ -99,6 +100,7 @@ class TeleopConfig:
     state_timeout: float = 0.3
     robot_timeout: float = 1.0
     require_connected: bool = True
+    fault_hold_max_offset: float = 0.03
     haptic_deadband: float = 2.0
     haptic_saturation: float = 30.0
     haptic_gain_max: float = 1.0
@@ -123,6 +125,7 @@ class TeleopConfig:
             "state_timeout",
             "robot_timeout",
             "haptic_saturation",
+            "fault_hold_max_offset",
         ):
             if getattr(self, name) <= 0.0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")

@@ -14,9 +14,15 @@ Maths (DESIGN.md 4-6):
   A change of the slider re-anchors the clutch at the current target, so scaling never jumps.
 * Stiffness from the FSRs (see :mod:`teleimpedance.teleop.stiffness`), rate limited; damping
   ``2 * 0.707 * sqrt(k)``.
-* Safety: the core holds (repeats the last command) when the device is not connected, the
-  interface state is missing or stale, teleop is off, the interface pose is missing or stale, or
-  the tracker reports the cube lost. Each transition between holding (with its reason) and
+* Safety: the core holds when the device is not connected, the interface state is missing or
+  stale, teleop is off, the interface pose is missing or stale, or the tracker reports the cube
+  lost. Teleop off (the operator's clutch) holds the last command, so the command never jumps.
+  A fault (disconnected, stale, lost) stops the robot where it is: the hold pose becomes the
+  measured pose shifted by the static deflection the external force causes at the current
+  stiffness, ``p_hold = p_ee - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
+  that lags behind a moving command stops instead of running on to it, and a carried load or
+  a contact does not make it sag or jump. The command goes there at once (it moves back to
+  where the robot is, so the robot brakes instead of running on). Each transition between holding (with its reason) and
   running is reported once in :attr:`TeleopOutput.events`. The target position is clamped to a
   workspace box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
 
@@ -34,6 +40,9 @@ from scipy.spatial.transform import Rotation
 from teleimpedance.teleop.config import TeleopConfig
 from teleimpedance.teleop.haptic import haptic_intensity
 from teleimpedance.teleop.stiffness import StiffnessShaper, damping_for
+
+#: Hold reasons that are faults (the robot stops where it is) rather than the operator's clutch.
+FAULTS = ("device disconnected", "interface state stale", "interface pose stale", "tracking lost")
 
 
 @dataclass(frozen=True)
@@ -141,6 +150,8 @@ class TeleopCore:
         self._connected: bool | None = None
         self._robot: Pose | None = None
         self._t_robot = -math.inf
+        self._force = np.zeros(3)
+        self._fault_hold: Pose | None = None
         # Command state.
         self._command: Pose | None = None
         self._t_command: float | None = None
@@ -180,6 +191,13 @@ class TeleopCore:
         self._robot = pose
         self._t_robot = t
 
+    def on_wrench(self, t: float, force: np.ndarray) -> float:
+        """The external force on the end-effector [N]; returns the haptic intensity 0..1."""
+        f = np.asarray(force, dtype=float).reshape(3)
+        if np.all(np.isfinite(f)):
+            self._force = f
+        return self.haptic(f)
+
     def haptic(self, force: np.ndarray) -> float:
         """Vibration intensity in 0..1 from the external force [N] on the end-effector."""
         c = self.config
@@ -203,7 +221,7 @@ class TeleopCore:
         if self._state is None:
             return "no interface state yet"
         if t - self._t_state > c.state_timeout:
-            return f"interface state stale ({t - self._t_state:.2f} s)"
+            return "interface state stale"
         if not self._state.teleop_enabled:
             return "teleop off"
         if self._hand is None:
@@ -211,7 +229,7 @@ class TeleopCore:
         if not self._tracking_valid and self._t_tracking >= self._t_hand:
             return "tracking lost"
         if t - self._t_hand > c.pose_timeout:
-            return f"interface pose stale ({t - self._t_hand:.2f} s)"
+            return "interface pose stale"
         return ""
 
     def _map(self, hand: Pose, hand0: Pose, anchor: Pose, scale: float) -> Pose:
@@ -223,9 +241,11 @@ class TeleopCore:
         rel_base = self._align * rel * self._align.inv()
         return Pose(position, rel_base * anchor.rotation)
 
-    def _limit(self, target: Pose, dt: float, clamp: bool) -> Pose:
+    def _limit(self, target: Pose, dt: float, clamp: bool, speed: bool = True) -> Pose:
         assert self._command is not None
         c = self.config
+        if not speed:
+            return target
         position = target.position
         if clamp:
             position = np.clip(position, self._ws_min, self._ws_max)
@@ -242,6 +262,16 @@ class TeleopCore:
         return Pose(
             self._command.position + delta, Rotation.from_rotvec(rel) * self._command.rotation
         )
+
+    def _stop_pose(self, t: float, stiffness: np.ndarray) -> Pose:
+        """Where to hold after a fault: the measured pose minus the static deflection."""
+        assert self._command is not None
+        c = self.config
+        if self._robot is None or t - self._t_robot > c.robot_timeout:
+            return self._command
+        k = np.maximum(stiffness[:3], 1e-6)
+        offset = np.clip(-self._force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
+        return Pose(self._robot.position + offset, self._robot.rotation)
 
     # ------------------------------------------------------------------ step
     def step(self, t: float) -> TeleopOutput | None:
@@ -283,11 +313,18 @@ class TeleopCore:
         scale = self.scaling_factor(state.scaling) if state is not None else c.scaling_min
 
         dt = max(0.0, t - self._t_command)
-        if reason:
+        if reason in FAULTS:
             self._engaged = False
+            if self._fault_hold is None:
+                self._fault_hold = self._stop_pose(t, stiffness)
+            target = self._fault_hold
+        elif reason:
+            self._engaged = False
+            self._fault_hold = None
             target = self._command
         else:
             assert self._hand is not None
+            self._fault_hold = None
             if not self._engaged:
                 self._hand0 = self._hand
                 self._anchor = self._command
@@ -299,7 +336,9 @@ class TeleopCore:
                 here = self._map(self._hand, self._hand0, self._anchor, self._scale_anchor)
                 self._hand0, self._anchor, self._scale_anchor = self._hand, here, scale
             target = self._map(self._hand, self._hand0, self._anchor, scale)
-        self._command = self._limit(target, dt, clamp=not reason)
+        # A fault stop goes straight to the stop pose (behind the moving command, where the robot
+        # is), so the robot brakes at once; everything else is speed limited.
+        self._command = self._limit(target, dt, clamp=not reason, speed=reason not in FAULTS)
         self._t_command = max(self._t_command, t)
         return TeleopOutput(
             pose=self._command,
