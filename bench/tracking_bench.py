@@ -46,10 +46,13 @@ def accuracy_and_speed(args: argparse.Namespace) -> None:
     cv2.setNumThreads(1)
     det_settings = DetectorSettings(aruco3=args.aruco3)
     for clutter in (True, False):
+        t0 = time.perf_counter()
         frames = [
             renderer.render(T_CI, options=RenderOptions(clutter=clutter, **o))
             for T_CI, o in zip(poses, opts, strict=True)
         ]
+        render_ms = (time.perf_counter() - t0) / len(frames) * 1e3
+        print(f"\nRenderer: {render_ms:.2f} ms per 640x480 frame (mean, grey; +~0.3 ms for BGR)")
         table(cube, cam, T_WhC, poses, frames, det_settings, clutter, args)
 
 
