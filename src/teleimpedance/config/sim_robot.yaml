@@ -5,7 +5,8 @@
 real_time: false          # true: pace the simulation to the wall clock; false: as fast as possible
 real_time_factor: 1.0     # with real_time: sim seconds per wall second [1]
 seed: -1                  # start-pose randomisation seed; -1 = nominal poses from `scene`, >= 0 = random
-publish_rate: 200.0       # joint_states, robot/ee_pose, robot/wrench, sim/objects, sim/task [Hz, sim time]
+publish_rate: 200.0       # joint_states, robot/ee_pose, robot/wrench [Hz, sim time]
+objects_rate: 50.0        # sim/objects, sim/task and the peg/hole TF [Hz, sim time]
 clock_period: 0.002       # /clock is published every this much sim time [s] (>= time_step)
 robot_description_param: robot_description  # where the URDF (file:// mesh paths) is stored [param name]
 

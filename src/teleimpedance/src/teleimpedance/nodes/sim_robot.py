@@ -25,6 +25,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "real_time_factor": 1.0,
     "seed": -1,
     "publish_rate": 200.0,
+    "objects_rate": 50.0,
     "clock_period": 0.002,
     "robot_description_param": "robot_description",
     "base_frame": "panda_link0",
@@ -53,8 +54,9 @@ def fill_pose(msg: Pose, position: np.ndarray, quaternion: np.ndarray) -> None:
 class SimRobotNode:
     """Simulated Franka Panda under Cartesian impedance control, with the peg-in-hole scene.
 
-    Physics and control run at ``~physics/time_step`` (1 kHz) in the main thread; the ROS topics
-    are published at ``~publish_rate`` of sim time, ``/clock`` every ``~clock_period`` of sim time.
+    Physics and control run at ``~physics/time_step`` (1 kHz) in the main thread; joint_states,
+    robot/ee_pose and robot/wrench are published at ``~publish_rate`` of sim time, sim/objects,
+    sim/task and the objects' TF at ``~objects_rate``, ``/clock`` every ``~clock_period``.
     All stamps are sim time (launch files set ``/use_sim_time``).
 
     Subscribed topics:
@@ -79,7 +81,8 @@ class SimRobotNode:
 
     Parameters (config/sim_robot.yaml has all of them with units; missing ones take its values):
         ~real_time (bool, false), ~real_time_factor (float, 1), ~seed (int, -1 = nominal poses),
-        ~publish_rate (float, Hz, 200), ~clock_period (float, s, 0.002),
+        ~publish_rate (float, Hz, 200), ~objects_rate (float, Hz, 50),
+        ~clock_period (float, s, 0.002),
         ~robot_description_param (str, robot_description), ~base_frame (str, panda_link0),
         ~publish_object_tf (bool, true), ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
         ~safety/*, ~wrench/*.
@@ -96,15 +99,20 @@ class SimRobotNode:
             self.rtf = float(node["real_time_factor"])
             self.seed = int(node["seed"])
             rate = float(node["publish_rate"])
+            objects_rate = float(node["objects_rate"])
             self.clock_period = float(node["clock_period"])
         except (SimConfigError, TypeError, ValueError) as err:
             rospy.logfatal(f"sim_robot: bad parameter: {err}")
             raise
-        if rate <= 0 or self.rtf <= 0 or self.clock_period <= 0:
-            msg = f"{ns}publish_rate, {ns}real_time_factor and {ns}clock_period must be > 0"
+        if min(rate, objects_rate, self.rtf, self.clock_period) <= 0:
+            msg = (
+                f"{ns}publish_rate, {ns}objects_rate, {ns}real_time_factor and "
+                f"{ns}clock_period must be > 0"
+            )
             rospy.logfatal(msg)
             raise ValueError(msg)
         self.publish_period = 1.0 / rate
+        self.objects_period = 1.0 / objects_rate
         self.frame = str(node["base_frame"])
         self.publish_object_tf = bool(node["publish_object_tf"])
         self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
@@ -171,6 +179,7 @@ class SimRobotNode:
             self.sim.set_gripper(grip.closed, grip.width, grip.force)
 
     def _publish(self, stamp: rospy.Time) -> None:
+        """joint_states, robot/ee_pose, robot/wrench."""
         sim = self.sim
         js = sim.joint_state()
         self._js.header.stamp = stamp
@@ -190,6 +199,9 @@ class SimRobotNode:
         f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
         self.pub_wrench.publish(self._wrench)
 
+    def _publish_objects(self, stamp: rospy.Time) -> None:
+        """sim/objects, sim/task and the objects' TF."""
+        sim = self.sim
         (pp, pq), (hp, hq) = sim.object_poses()
         self._objects.header.stamp = stamp
         fill_pose(self._objects.poses[0], pp, pq)
@@ -226,6 +238,7 @@ class SimRobotNode:
         """Step, publish and pace until shutdown."""
         sim = self.sim
         next_pub = 0.0
+        next_objects = 0.0
         next_clock = 0.0
         clock = Clock()
         wall0 = time.perf_counter()
@@ -254,6 +267,11 @@ class SimRobotNode:
                 next_pub += self.publish_period
                 if next_pub < t:
                     next_pub = t + self.publish_period
+            if t + eps >= next_objects:
+                self._publish_objects(stamp or rospy.Time.from_sec(t))
+                next_objects += self.objects_period
+                if next_objects < t:
+                    next_objects = t + self.objects_period
             if self.real_time:
                 ahead = (t - sim0) / self.rtf - (time.perf_counter() - wall0)
                 if ahead > 0.002:

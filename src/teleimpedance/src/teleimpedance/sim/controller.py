@@ -132,7 +132,11 @@ class CartesianImpedanceController:
         self.alpha_pose = self._alpha(cfg.target_filter_time_constant)
         self.alpha_gain = self._alpha(cfg.stiffness_filter_time_constant)
         self.position_d = np.zeros(3)
-        self.rotation_d = Rotation.identity()
+        # Filtered target orientation, stored as exp(ef) * target: for a fixed target the filter
+        # is ef *= (1 - alpha) (a geodesic first-order filter, i.e. slerp), so scipy is only asked
+        # for the rotation error per step and for ef when a new target arrives.
+        self._target_rot = Rotation.identity()
+        self._ef = np.zeros(3)
         self.stiffness = cfg.default_stiffness.copy()
         self.damping = cfg.default_damping.copy()
         self.tau_prev: np.ndarray | None = None
@@ -141,6 +145,18 @@ class CartesianImpedanceController:
         self._steps = 0
         self.last_unclamped = np.zeros(7)
         self.saturated = np.zeros(7, dtype=bool)
+
+    @property
+    def rotation_d(self) -> Rotation:
+        """The filtered target orientation."""
+        if not np.any(self._ef):
+            return self._target_rot
+        return Rotation.from_rotvec(self._ef) * self._target_rot
+
+    @rotation_d.setter
+    def rotation_d(self, rotation: Rotation) -> None:
+        self._target_rot = rotation
+        self._ef = np.zeros(3)
 
     def _alpha(self, tau: float) -> float:
         return 1.0 if tau <= 0 else self.dt / (tau + self.dt)
@@ -189,9 +205,14 @@ class CartesianImpedanceController:
         cfg = self.cfg
         a, b = self.alpha_pose, self.alpha_gain
         self.position_d += a * (target_position - self.position_d)
-        step = orientation_error(target_rotation, self.rotation_d)
-        if np.any(step):
-            self.rotation_d = Rotation.from_rotvec(a * step) * self.rotation_d
+        if target_rotation is not self._target_rot:  # a new target: re-express the filter state
+            current = self.rotation_d
+            self._target_rot = target_rotation
+            self._ef = orientation_error(current, target_rotation)
+        self._ef *= 1.0 - a
+        if float(self._ef @ self._ef) < 1e-18:
+            self._ef[:] = 0.0
+        rotation_d = self.rotation_d
         self.stiffness += b * (target_stiffness - self.stiffness)
         self.damping += b * (target_damping - self.damping)
 
@@ -203,7 +224,7 @@ class CartesianImpedanceController:
             self._ns_proj = np.eye(7) - jacobian.T @ lam @ x.T
 
         error = np.concatenate(
-            [self.position_d - position, orientation_error(self.rotation_d, rotation)]
+            [self.position_d - position, orientation_error(rotation_d, rotation)]
         )
         xdot = jacobian @ dq
         if cfg.damping_uses_inertia:
