@@ -91,8 +91,14 @@ def test_points_project_with_camera_info_where_they_are_rendered(client, rendere
         assert np.linalg.norm(_red_centroid(rgb) - expected) < 0.25, (target, expected)
 
 
-def test_depth_is_metric_along_the_optical_axis(client):
+@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+def test_depth_is_metric_along_the_optical_axis(client, renderer):
     """A wall 0.8 m in front of the camera reads 0.8 m everywhere on it; empty pixels are NaN."""
+    if renderer == "egl":
+        try:
+            load_egl_plugin(client)
+        except RendererError as exc:
+            pytest.skip(f"EGL plugin unavailable: {exc}")
     intr = CameraIntrinsics.from_fov(64, 48, 42.5, near=0.05, far=5.0)
     vis = pybullet.createVisualShape(
         pybullet.GEOM_BOX, halfExtents=[0.01, 0.2, 0.2], physicsClientId=client
@@ -100,7 +106,7 @@ def test_depth_is_metric_along_the_optical_axis(client):
     # Box face (x = 0.79 - 0.01 ... ) : its front face is at x = 0.8 from the camera at the origin.
     pybullet.createMultiBody(0, -1, vis, [0.81, 0.0, 0.0], physicsClientId=client)
     cam_p, cam_r = look_at_pose([0, 0, 0], [1, 0, 0], [0, 0, 1])
-    depth = render_view(client, cam_p, cam_r, intr).depth
+    depth = render_view(client, cam_p, cam_r, intr, egl=renderer == "egl").depth
     assert depth is not None and depth.dtype == np.float32 and depth.shape == (48, 64)
     assert depth[24, 32] == pytest.approx(0.8, abs=1e-3)
     # Off the axis (the box spans +-0.2 m at 0.8 m: +-14 deg), still Z, not the ray length.
