@@ -150,6 +150,20 @@ def _typestore(conns: Sequence[BagConnection]) -> Any:
     return store
 
 
+def zeros(shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+    """A zero-filled array; large ones backed by a ``bytearray``.
+
+    numpy asks the kernel for transparent huge pages (``madvise``) on its own large allocations;
+    with the kernel's fault-time compaction this made filling a demonstration's image arrays 3-5x
+    slower on the machines this was measured on. Memory from a ``bytearray`` is plain.
+    """
+    dt = np.dtype(dtype)
+    nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+    if nbytes < 1 << 22:
+        return np.zeros(shape, dtype=dt)
+    return np.frombuffer(bytearray(nbytes), dtype=dt).reshape(shape)
+
+
 class HoldSampler:
     """Zero-order hold of one stream onto a known grid, fed message by message (streaming).
 
@@ -177,7 +191,7 @@ class HoldSampler:
     ) -> None:
         self.grid = grid
         if default == 0:
-            self.out = np.zeros((len(grid), *shape), dtype=dtype)
+            self.out = zeros((len(grid), *shape), dtype)
         else:
             self.out = np.full((len(grid), *shape), default, dtype=dtype)
         self.decode = decode
