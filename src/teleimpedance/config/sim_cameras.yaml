@@ -8,7 +8,8 @@ rate_hz: 30.0             # default publishing rate (Hz) of every camera (camera
 cameras: [static_camera, wrist_camera]   # cameras to render, in turn; each has a section below
 reuse_tolerance: 1.0e-5   # state unchanged by more than this (rad, m) since a camera's last frame -> republish that frame (0 = always render)
 nice: 10                  # niceness (0..19) added to the renderer process: physics gets the CPU first, frame rate gives way
-scene_config: ""          # YAML file whose "scene" section describes the scene ("" = config/sim_robot.yaml of this package)
+scene_param: sim_robot/scene  # parameter with the scene sim_robot loaded (used when it exists and scene_config is "")
+scene_config: ""          # YAML file whose "scene" section describes the scene ("" = scene_param, else config/sim_robot.yaml of this package)
 
 static_camera:            # fixed camera facing the robot and its workspace
   frame_id: static_camera # optical frame (z forward, x right, y down) in headers and TF

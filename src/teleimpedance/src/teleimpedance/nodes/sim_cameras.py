@@ -56,8 +56,11 @@ class SimCamerasNode:
         ~<cam>/vertical_fov_deg (deg, default 42.5), ~<cam>/horizontal_fov_deg (deg, default
         square pixels), ~<cam>/near, ~<cam>/far (m, default 0.01, 10), ~<cam>/width,
         ~<cam>/height, ~<cam>/rate_hz: per-camera overrides.
-        ~scene_config (str, default "": the package's config/sim_robot.yaml): YAML file whose
-        ``scene`` section describes the scene.
+        ~scene_param (str, default "sim_robot/scene"): parameter holding the scene the sim_robot
+        node loaded; used when it exists and ``~scene_config`` is empty, so the mirror loads
+        what the physics loaded.
+        ~scene_config (str, default ""): YAML file whose ``scene`` section describes the scene;
+        empty = ``~scene_param``, or without it the package's config/sim_robot.yaml.
         ~reuse_tolerance (float, rad or m, default 1e-5): a camera whose mirrored state (every
         joint position, object pose component) moved by at most this since its previous frame
         republishes that frame with the new stamp instead of rendering (0 = always render).
@@ -242,6 +245,10 @@ def main() -> None:
     try:
         config = CamerasConfig.from_dict(params, prefix=prefix)
         scene = _load_scene_section(str(params.get("scene_config", "") or ""))
+        scene_param = str(params.get("scene_param", "sim_robot/scene") or "")
+        if scene is None and scene_param and rospy.has_param(scene_param):
+            scene = rospy.get_param(scene_param)
+            rospy.loginfo("sim_cameras: scene from %s", rospy.resolve_name(scene_param))
         node = SimCamerasNode(config, scene)
     except (CameraConfigError, RendererError, OSError) as exc:
         rospy.logfatal("sim_cameras: %s", exc)
