@@ -301,3 +301,42 @@ def test_no_drops_at_the_real_topic_rates(start_node, tmp_path, test_node):
         for pub in s.pubs.values():
             pub.unregister()
         s.status_sub.unregister()
+
+
+def test_services_start_and_stop_a_demo(start_node, session, tmp_path):
+    import rospy
+    from std_srvs.srv import Trigger
+
+    start_recorder(start_node, tmp_path / "ok")
+    rospy.wait_for_service("recorder/start", 20)
+    start = rospy.ServiceProxy("recorder/start", Trigger)
+    stop = rospy.ServiceProxy("recorder/stop", Trigger)
+    assert stop().success is False  # not recording
+    r = start()
+    assert r.success and r.message.endswith(".bag.active")
+    assert start().success is False  # already recording
+    session.wait_connected()
+    session.run(
+        0.3, {"joint_states": 100.0, "robot/ee_pose": 100.0, "teleop/command": 100.0}, False
+    )
+    time.sleep(0.3)
+    r = stop()
+    assert r.success and r.message.endswith(".bag")
+    demo = convert(Path(r.message))
+    assert demo.metadata["started_by"] == "service" and demo.metadata["stopped_by"] == "service"
+    assert demo.num_samples >= 5
+
+
+def test_refuses_to_start_when_the_disk_is_nearly_full(start_node, session, tmp_path):
+    import rospy
+    from std_srvs.srv import Trigger
+
+    rec = start_recorder(start_node, tmp_path, min_free_space_mb=1e12)  # an exabyte
+    session.wait_connected()
+    session.toggle(True, rospy.Time.now())
+    wait_for(lambda: "MB free" in session.status.get("error", ""), 10)
+    assert session.status["recording"] is False
+    rospy.wait_for_service("recorder/start", 20)
+    r = rospy.ServiceProxy("recorder/start", Trigger)()
+    assert r.success is False and "min_free_space_mb" in r.message
+    assert not list(tmp_path.glob("*.bag*")) and rec.alive()
