@@ -98,7 +98,7 @@ def test_unindexed_bag_from_a_killed_writer_is_recovered(tmp_path, compression):
     f = open(path, "w+b")
     bag = rosbag.Bag(f, "w", compression=compression, chunk_threshold=2048)
     t0 = 5 * 10**9
-    for k in range(300):  # 3 s at 100 Hz
+    for k in range(320):  # 3.2 s at 100 Hz
         stamp = genpy.Time(nsecs=t0 + k * 10_000_000)
         js = JointState(name=[f"panda_joint{i}" for i in range(1, 8)], position=[k] * 7)
         js.header.stamp = stamp
@@ -112,10 +112,11 @@ def test_unindexed_bag_from_a_killed_writer_is_recovered(tmp_path, compression):
         bag.write("/joint_states", js, stamp)
         bag.write("/robot/ee_pose", ee, stamp)
         bag.write("/teleop/command", cmd, stamp)
-        if k % 10 == 9:
-            bag.flush()
-            f.flush()
-    # a few messages after the last flush stay in the writer's buffer: they are what a kill loses
+        if k % 10 == 9 and k < 300:
+            bag.flush()  # closes the chunk
+            f.flush()  # and hands it to the kernel (what demo_recorder does periodically)
+    # k = 300..319 sit in the open chunk; for an uncompressed bag they are in the file already
+    f.flush()
     snapshot = path.read_bytes()
     bag.close()
     path.write_bytes(snapshot)
@@ -126,8 +127,12 @@ def test_unindexed_bag_from_a_killed_writer_is_recovered(tmp_path, compression):
     demo = convert(path, rate_hz=100.0)
     assert demo.metadata["recovered"] is True
     assert any("not indexed" in w for w in demo.warnings)
-    assert demo.arrays["obs/ee_pos"][-1, 0] == 299  # everything flushed is there
+    assert any("never closed" in w for w in demo.warnings)
+    # everything flushed is there; uncompressed, even the open chunk's messages
+    last = demo.arrays["obs/ee_pos"][-1, 0]
+    assert last == 319 if compression == "none" else 299 <= last <= 319
     assert demo.arrays["time"][0] == t0
+    np.testing.assert_array_equal(demo.arrays["obs/ee_pos"][:, 0], np.arange(last + 1))
     # the same bag truncated in the middle of a chunk: read up to the last whole chunk/message
     cut = tmp_path / "cut.bag"
     cut.write_bytes(snapshot[: len(snapshot) * 2 // 3])

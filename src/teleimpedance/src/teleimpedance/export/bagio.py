@@ -18,6 +18,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 MAGIC = b"#ROSBAG V2.0\n"
 OP_MSGDATA = 0x02
@@ -184,31 +185,13 @@ class ScannedBag(BagSource):
         self._chunks: list[bytes | memoryview] = []
         conns: dict[int, dict[str, bytes]] = {}
         warnings = [f"{path.name}: {reason}; recovered by scanning the chunk records"]
-        dropped = 0
-        pos = len(MAGIC)
-        for hdr, dstart, dend, complete in _records(data, pos):
-            op = hdr.get("op", b"\xff")[0] if hdr else -1
-            if op == OP_CHUNK:
-                kind = hdr["compression"].decode()
-                if not complete and kind != "none":
-                    dropped += 1
-                    warnings.append(f"{path.name}: last {kind} chunk is truncated and was dropped")
-                    break
-                try:
-                    chunk = _decompress(kind, view[dstart:dend])
-                except Exception as err:  # a damaged chunk: keep what came before
-                    warnings.append(f"{path.name}: chunk at byte {dstart} unreadable ({err})")
-                    break
-                self._scan_chunk(len(self._chunks), chunk, conns)
-                self._chunks.append(chunk)
-                if not complete:
-                    warnings.append(f"{path.name}: last chunk is truncated; read up to its end")
-                    break
-            elif op == OP_CONNECTION and complete:
-                (cid,) = struct.unpack("<I", hdr["conn"])
-                conns.setdefault(cid, _fields(data[dstart:dend]))
-            elif not complete:
-                break
+        self._chunks.append(view)  # index 0: records outside chunks (an open chunk, below)
+        try:
+            self._scan_file(path, data, view, conns, warnings)
+        except (ValueError, KeyError, IndexError, struct.error) as err:
+            warnings.append(
+                f"{path.name}: unreadable data at the end ({err}); kept what came before"
+            )
         if not self._msgs and not conns:
             raise BagError(f"{path}: no readable chunk in an unindexed bag")
         counts: dict[int, int] = {}
@@ -227,6 +210,82 @@ class ScannedBag(BagSource):
             )
         self._msgs.sort(key=lambda m: m[1])
         super().__init__(path=path, connections=connections, warnings=warnings, recovered=True)
+
+    def _scan_file(
+        self,
+        path: Path,
+        data: bytes,
+        view: memoryview,
+        conns: dict[int, dict[str, bytes]],
+        warnings: list[str],
+    ) -> None:
+        for hdr, dstart, dend, complete in _records(data, len(MAGIC)):
+            op = hdr.get("op", b"\xff")[0] if hdr else -1
+            if op == OP_CHUNK:
+                kind = hdr["compression"].decode()
+                if complete and dend == dstart and hdr.get("size") == b"\0\0\0\0":
+                    # The chunk a writer had open when it died: its header still says 0 bytes.
+                    # Uncompressed, its records simply follow (read as top-level records below);
+                    # compressed, decode what the stream holds.
+                    if kind == "none":
+                        warnings.append(
+                            f"{path.name}: the last chunk was never closed; read its records"
+                        )
+                        continue
+                    self._scan_open_compressed(kind, view[dstart:], conns, warnings, path)
+                    return
+                if not complete and kind != "none":
+                    warnings.append(f"{path.name}: last {kind} chunk is truncated and was dropped")
+                    return
+                try:
+                    chunk = _decompress(kind, view[dstart:dend])
+                except Exception as err:  # a damaged chunk: keep what came before
+                    warnings.append(f"{path.name}: chunk at byte {dstart} unreadable ({err})")
+                    return
+                self._scan_chunk(len(self._chunks), chunk, conns)
+                self._chunks.append(chunk)
+                if not complete:
+                    warnings.append(f"{path.name}: last chunk is truncated; read up to its end")
+                    return
+            elif op == OP_CONNECTION and complete:
+                (cid,) = struct.unpack("<I", hdr["conn"])
+                conns.setdefault(cid, _fields(data[dstart:dend]))
+            elif op == OP_MSGDATA and complete:
+                (cid,) = struct.unpack("<I", hdr["conn"])
+                secs, nsecs = struct.unpack("<II", hdr["time"])
+                self._msgs.append((cid, secs * 1_000_000_000 + nsecs, 0, dstart, dend))
+            elif not complete:
+                return
+
+    def _scan_open_compressed(
+        self,
+        kind: str,
+        stream: memoryview,
+        conns: dict[int, dict[str, bytes]],
+        warnings: list[str],
+        path: Path,
+    ) -> None:
+        """Decode the compressed stream of a chunk that was never closed, as far as it goes."""
+        if kind == "bz2":
+            dec: Any = bz2.BZ2Decompressor()
+        elif kind == "lz4":
+            from lz4.frame import LZ4FrameDecompressor
+
+            dec = LZ4FrameDecompressor()
+        else:
+            return
+        try:
+            chunk = dec.decompress(bytes(stream))
+        except Exception as err:
+            warnings.append(f"{path.name}: the open {kind} chunk is undecodable ({err}); dropped")
+            return
+        before = len(self._msgs)
+        self._scan_chunk(len(self._chunks), chunk, conns)
+        self._chunks.append(chunk)
+        warnings.append(
+            f"{path.name}: the last {kind} chunk was never closed; {len(self._msgs) - before} "
+            "messages decoded from it"
+        )
 
     def _scan_chunk(
         self, index: int, chunk: bytes | memoryview, conns: dict[int, dict[str, bytes]]
