@@ -71,11 +71,8 @@ def load_egl_plugin(client: int) -> int:
     loader = pkgutil.get_loader("eglRenderer")
     if loader is None:
         raise RendererError("pybullet's eglRenderer module is not installed")
-    plugin = pybullet.loadPlugin(
-        loader.get_filename(),
-        "_eglRendererPlugin",
-        physicsClientId=client,  # type: ignore[attr-defined]
-    )
+    library = loader.get_filename()  # type: ignore[attr-defined]
+    plugin = pybullet.loadPlugin(library, "_eglRendererPlugin", physicsClientId=client)
     if plugin < 0:
         raise RendererError("pybullet's EGL renderer plugin failed to load")
     return int(plugin)
