@@ -146,7 +146,10 @@ def latency(dev: BenchDevice, ns: str, count: int, rate: float) -> list[float]:
     for _ in range(count):
         pub.publish(UInt64(time.monotonic_ns()))
         time.sleep(1.0 / rate)
-    wait_for(lambda: len(dev.latencies) >= count, 5.0)
+    try:
+        wait_for(lambda: len(dev.latencies) >= count, 10.0)
+    except TimeoutError:
+        print(f"  (ROS -> device: {count - len(dev.latencies)} of {count} pings never arrived)")
     pub.unregister()
     return list(dev.latencies)
 
@@ -169,7 +172,10 @@ def baseline_latency(count: int, rate: float) -> list[float]:
     for _ in range(count):
         pub.publish(UInt64(time.monotonic_ns()))
         time.sleep(1.0 / rate)
-    wait_for(lambda: len(out) >= count, 5.0)
+    try:
+        wait_for(lambda: len(out) >= count, 10.0)
+    except TimeoutError:
+        print(f"  (baseline: {count - len(out)} of {count} pings never arrived)")
     sub.unregister()
     pub.unregister()
     return out

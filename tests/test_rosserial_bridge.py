@@ -337,7 +337,12 @@ def test_serial_path_over_pty(test_node, start_node):
         "m5_bridge",
         name="m5_bridge_serial",
         args=[f"__ns:={ns}"],
-        params={"transport": "serial", "serial_port": os.ttyname(slave), "serial_boot_delay": 0.0},
+        params={
+            "transport": "serial",
+            "serial_port": os.ttyname(slave),
+            "serial_boot_delay": 0.0,
+            "batch_publish": False,  # the one-publish-per-message path
+        },
     )
     state = Collector(f"{ns}/interface/state", InterfaceState)
     connected = Collector(f"{ns}/interface/connected", Bool)

@@ -212,3 +212,49 @@ def test_checksums_match_definition():
         assert (frame[2] + frame[3] + frame[4]) % 256 == 255
         assert (sum(frame[5:]) % 256) == 255
         assert codec.length_checksum(n) == frame[4]
+
+
+def test_batch_publish_needs_rospy_internals():
+    from teleimpedance.ros.rosserial_msgs import publish_serialized_batch
+
+    class NoImpl:
+        impl = None
+
+    assert publish_serialized_batch(NoImpl(), [b"x"]) is False
+
+    class Conn:
+        def __init__(self, fail: bool) -> None:
+            self.data: list[bytes] = []
+            self.fail = fail
+            self.closed = False
+
+        def write_data(self, data: bytes) -> None:
+            if self.fail:
+                raise OSError("gone")
+            self.data.append(data)
+
+        def close(self) -> None:
+            self.closed = True
+
+    class Impl:
+        closed = False
+        seq = 0
+        message_data_sent = 0
+
+        def __init__(self) -> None:
+            self.connections = [Conn(False), Conn(True)]
+
+        def acquire(self) -> None:
+            pass
+
+        def release(self) -> None:
+            pass
+
+    class Pub:
+        impl = Impl()
+
+    pub = Pub()
+    assert publish_serialized_batch(pub, [b"ab", b"", b"c"]) is True
+    good, bad = pub.impl.connections
+    assert good.data == [b"\x02\x00\x00\x00ab" + b"\x00\x00\x00\x00" + b"\x01\x00\x00\x00c"]
+    assert bad.closed and pub.impl.seq == 3

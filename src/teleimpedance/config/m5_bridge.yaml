@@ -16,6 +16,7 @@ send_timeout: 1.0           # [s] a TCP/serial write blocked this long ends the 
 keepalive_idle: 2           # [s] TCP keepalive: idle time before the first probe
 keepalive_interval: 1       # [s] TCP keepalive: time between probes
 keepalive_count: 3          # [1] TCP keepalive: unanswered probes before the link is dead
-queue_size: 1000            # [messages] queue of each publisher created for the device
+queue_size: 1000            # [messages] queue of each publisher and subscriber created for the device
 validate_payloads: true     # deserialize each device payload once before publishing it (bad ones dropped, counted)
+batch_publish: true         # all messages of one read go to each subscriber connection in one write (false: one publish each)
 diagnostics_rate: 1.0       # [Hz] diagnostics (counters) rate

@@ -56,6 +56,7 @@ class BridgeConfig:
     keepalive_count: int = 3
     queue_size: int = 1000
     validate_payloads: bool = True
+    batch_publish: bool = True
     diagnostics_rate: float = 1.0
 
     @classmethod
@@ -193,6 +194,7 @@ class _Link:
     classes: dict[int, Any] = field(default_factory=dict)  # device publisher id -> genpy class
     announced: bool = False
     closed: bool = False
+    pending: dict[str, list[bytes]] = field(default_factory=dict)  # topic -> payloads to publish
 
 
 class _LinkHandler:
@@ -260,9 +262,11 @@ class M5Bridge:
         ~send_timeout (float, s, 1.0): a blocked TCP send for this long ends the session.
         ~keepalive_idle / ~keepalive_interval (int, s, 2 / 1), ~keepalive_count (int, 3): TCP
         keepalive.
-        ~queue_size (int, 1000): queue of the publishers created for the device.
+        ~queue_size (int, 1000): queue of the publishers and subscribers created for the device.
         ~validate_payloads (bool, true): deserialize each device payload once before publishing
         it (undecodable payloads are counted and dropped).
+        ~batch_publish (bool, true): hand all messages of one read to each subscriber connection
+        in one write (rospy internals; falls back to one publish per message).
         ~diagnostics_rate (float, Hz, 1.0).
     """
 
@@ -423,6 +427,7 @@ class M5Bridge:
                     break
                 if data:
                     session.feed(data, now)
+                    self._flush(link)
                 if not link.announced and session.state == ACTIVE:
                     link.announced = True
                     self._update_connected()
@@ -533,7 +538,7 @@ class M5Bridge:
                         rospy.AnyMsg,
                         self._ros_message,
                         callback_args=topic,
-                        queue_size=10,
+                        queue_size=self.config.queue_size,  # rospy drops beyond this per read
                         tcp_nodelay=True,
                     )
                     self._subscribers[topic] = (info.message_type, sub)
@@ -556,14 +561,39 @@ class M5Bridge:
                     f"{error} (dropped; further ones only counted)",
                 )
                 return
+        if self.config.batch_publish:
+            link.pending.setdefault(info.topic_name, []).append(payload)
+            return
+        self._publish_one(entry[1], cls, info, payload)
+
+    def _publish_one(self, pub: rospy.Publisher, cls: Any, info: TopicInfo, payload: bytes) -> None:
         try:
-            entry[1].publish(rosserial_msgs.raw_message(cls, payload))
+            pub.publish(rosserial_msgs.raw_message(cls, payload))
         except rospy.ROSException as exc:
             if not rospy.is_shutdown():
                 self._warn_once(
                     f"publish:{info.topic_name}",
                     f"m5_bridge: publish on {info.topic_name} failed: {exc}",
                 )
+
+    def _flush(self, link: _Link) -> None:
+        """Publish what one read delivered, one write per topic and subscriber connection."""
+        if not link.pending:
+            return
+        pending, link.pending = link.pending, {}
+        for topic, payloads in pending.items():
+            entry = self._publishers.get(topic)
+            if entry is None:
+                continue
+            if not rosserial_msgs.publish_serialized_batch(entry[1], payloads):
+                info = next(
+                    (e[1] for e in link.session.endpoints().values() if e[1].topic_name == topic),
+                    None,
+                )
+                cls = rosserial_msgs.message_class(entry[0])
+                if info is not None and cls is not None:
+                    for payload in payloads:
+                        self._publish_one(entry[1], cls, info, payload)
 
     def _ros_message(self, msg: rospy.AnyMsg, topic: str) -> None:
         header = getattr(msg, "_connection_header", None) or {}

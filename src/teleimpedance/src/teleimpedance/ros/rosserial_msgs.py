@@ -7,6 +7,7 @@ device's bytes unchanged (so header.seq and float precision are the device's own
 
 from __future__ import annotations
 
+import struct
 import threading
 from typing import Any
 
@@ -16,6 +17,7 @@ import roslib.message
 _lock = threading.Lock()
 _class_cache: dict[str, type[genpy.Message] | None] = {}
 _raw_cache: dict[type, type] = {}
+_U32 = struct.Struct("<I")
 
 
 def message_class(message_type: str) -> type[genpy.Message] | None:
@@ -90,3 +92,39 @@ def _make_raw_class(cls: type[genpy.Message]) -> type:
         (cls,),
         {"__slots__": ("_payload",), "serialize": serialize, "_dummy_header": dummy_header},
     )
+
+
+def publish_serialized_batch(pub: Any, payloads: list[bytes]) -> bool:
+    """Publish already-serialized messages on a rospy Publisher with one write per connection.
+
+    Each TCPROS message is a uint32 length and the serialized bytes, so consecutive messages can be
+    handed to a connection as one buffer; the subscriber splits them as usual. This saves rospy's
+    per-message queue hand-off (and its ``time.sleep(0)``) when a device sends thousands of
+    messages a second. It relies on rospy's publisher internals (``impl.connections``,
+    ``write_data``), stable in ROS 1; returns False without publishing when they are not there, so
+    the caller can fall back to ``pub.publish``.
+    """
+    impl = getattr(pub, "impl", None)
+    if impl is None or not hasattr(impl, "connections") or not hasattr(impl, "acquire"):
+        return False
+    if impl.closed or not payloads:
+        return True
+    data = b"".join(_U32.pack(len(p)) + p for p in payloads)
+    failed = []
+    impl.acquire()
+    try:
+        impl.seq += len(payloads)
+        for conn in list(impl.connections):
+            try:
+                conn.write_data(data)
+            except Exception:  # a dead subscriber connection: close it, as rospy does
+                failed.append(conn)
+        impl.message_data_sent += len(data)
+    finally:
+        impl.release()
+    for conn in failed:
+        try:
+            conn.close()
+        except Exception:
+            pass
+    return True
