@@ -80,7 +80,9 @@ class CubeRenderer:
         self.width = int(width)
         self.height = int(height)
         self.options = options or RenderOptions()
-        self.rng = np.random.default_rng(seed)
+        if seed is not None:
+            cv2.setRNGSeed(int(seed))  # the noise comes from OpenCV's (thread's) generator
+        self._noise = np.empty((self.height, self.width), np.int16)
         self._textures = self._make_textures()
         self._clutter: np.ndarray | None = None
         self._clutter_seed = 0 if seed is None else int(seed)
@@ -159,10 +161,11 @@ class CubeRenderer:
         if opt.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), opt.blur_sigma)
         if opt.noise_sigma > 0:
-            noise = self.rng.standard_normal(img.shape, dtype=np.float32) * np.float32(
-                opt.noise_sigma
-            )
-            img = cv2.add(img, noise, dtype=cv2.CV_8U)
+            # OpenCV's generator (seeded at construction) is several times faster than numpy's.
+            if self._noise.shape != img.shape:
+                self._noise = np.empty(img.shape, np.int16)
+            cv2.randn(self._noise, 0.0, float(opt.noise_sigma))
+            img = cv2.add(img, self._noise, dtype=cv2.CV_8U)
         return img
 
     def render_bgr(self, T_CI: np.ndarray | None, **kwargs: object) -> np.ndarray:
