@@ -3,6 +3,7 @@
 Prints, for the same scene and the same run (so machine load affects both alike):
 - the baseline: bare ``stepSimulation`` of the same scene, the arm held in the ready posture by
   pybullet's default joint motors (no Python in the loop) [steps/s];
+- (wall-clock and CPU-time figures: on a shared machine the CPU time is the one-core figure)
 - the full SimRobot step (state read, Jacobian, inverse dynamics, task inertia every N steps,
   impedance law, filters, torque limits, wrench estimate, physics) while tracking a moving target,
   as a real-time factor (sim seconds per wall second at 1 kHz; target >= 5) and as a ratio to
@@ -25,32 +26,33 @@ from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimRobot
 
 
-def baseline(cfg: scene.SceneConfig, steps: int) -> float:
+def baseline(cfg: scene.SceneConfig, steps: int) -> tuple[float, float]:
     """Bare stepSimulation of the same scene, the arm held by pybullet's default joint motors
-    (no Python control at all) [steps/s]."""
+    (no Python control at all): (per wall second, per CPU second) [steps/s]."""
     cid = pybullet.connect(pybullet.DIRECT)
     try:
         pybullet.setGravity(0, 0, -9.81, physicsClientId=cid)
         pybullet.setTimeStep(0.001, physicsClientId=cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=cid)
         scene.build_scene(cid, cfg)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(steps):
             pybullet.stepSimulation(physicsClientId=cid)
-        return steps / (time.perf_counter() - t0)
+        return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
     finally:
         pybullet.disconnect(cid)
 
 
-def controlled(seconds: float, with_reads: bool) -> tuple[float, int]:
-    """SimRobot tracking a 5 cm circle at 0.5 Hz [steps/s], and the torque saturation count."""
+def controlled(seconds: float, with_reads: bool) -> tuple[float, float, int]:
+    """SimRobot tracking a 5 cm circle at 0.5 Hz: steps per wall second, per CPU second, and the
+    number of torque-saturated steps."""
     sim = SimRobot(scene.load_config())
     p0, q0 = sim.ee_pose()
     k = np.array([800.0] * 3 + [40.0] * 3)
     d = 2 * 0.707 * np.sqrt(k)
     steps = int(seconds / sim.dt)
     read_every = int(round(1.0 / (200.0 * sim.dt)))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(steps):
         if i % 10 == 0:  # commands at 100 Hz, like teleop
             a = 2 * np.pi * 0.5 * sim.time
@@ -62,9 +64,10 @@ def controlled(seconds: float, with_reads: bool) -> tuple[float, int]:
             sim.object_poses()
             sim.task_state()
     rate = steps / (time.perf_counter() - t0)
+    cpu = steps / (time.process_time() - c0)
     sat = sim.saturated_steps
     sim.close()
-    return rate, sat
+    return rate, cpu, sat
 
 
 def main() -> None:
@@ -73,20 +76,23 @@ def main() -> None:
     args = parser.parse_args()
     cfg = scene.SceneConfig.from_dict(scene.load_config()["scene"])
     steps = int(args.seconds / 0.001)
-    base = baseline(cfg, steps)
-    ctrl, sat = controlled(args.seconds, with_reads=False)
-    reads, _ = controlled(args.seconds, with_reads=True)
+    base, base_cpu = baseline(cfg, steps)
+    ctrl, ctrl_cpu, sat = controlled(args.seconds, with_reads=False)
+    reads, reads_cpu, _ = controlled(args.seconds, with_reads=True)
+    print("real-time factor at 1 kHz (sim s per second): wall clock | CPU time of this process")
     print(
-        f"baseline stepSimulation (scene, no control): {base:8.0f} steps/s  = {base / 1000:5.1f}x real time"
+        f"baseline stepSimulation (scene, no control): {base / 1e3:6.1f}x | {base_cpu / 1e3:6.1f}x"
     )
     print(
-        f"physics + impedance controller:             {ctrl:8.0f} steps/s  = {ctrl / 1000:5.1f}x real time (target >= 5x)"
+        f"physics + impedance controller:             {ctrl / 1e3:6.1f}x | {ctrl_cpu / 1e3:6.1f}x"
+        "   (target >= 5x on one core)"
     )
     print(
-        f"  + state reads at 200 Hz (node side):       {reads:8.0f} steps/s  = {reads / 1000:5.1f}x real time"
+        f"  + state reads at 200 Hz (node side):       {reads / 1e3:6.1f}x | {reads_cpu / 1e3:6.1f}x"
     )
     print(
-        f"controller cost vs baseline: {base / ctrl:4.2f}x the time of a bare step; {1e6 / ctrl:5.0f} us/step"
+        f"controller step vs bare step: {base_cpu / ctrl_cpu:4.2f}x the CPU time;"
+        f" {1e6 / ctrl_cpu:5.0f} us CPU per step"
     )
     print(f"torque-saturated steps while tracking: {sat}")
 

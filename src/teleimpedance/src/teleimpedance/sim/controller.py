@@ -140,6 +140,10 @@ class CartesianImpedanceController:
         self.stiffness = cfg.default_stiffness.copy()
         self.damping = cfg.default_damping.copy()
         self.tau_prev: np.ndarray | None = None
+        self._max_step = cfg.max_torque_rate * self.dt
+        self._gains_settled = False
+        self._k_target: np.ndarray | None = None
+        self._d_target: np.ndarray | None = None
         self._lambda_sqrt = np.eye(6)
         self._ns_proj = np.eye(7)
         self._steps = 0
@@ -149,7 +153,7 @@ class CartesianImpedanceController:
     @property
     def rotation_d(self) -> Rotation:
         """The filtered target orientation."""
-        if not np.any(self._ef):
+        if not self._ef.any():
             return self._target_rot
         return Rotation.from_rotvec(self._ef) * self._target_rot
 
@@ -166,6 +170,9 @@ class CartesianImpedanceController:
         self.position_d = np.asarray(position, dtype=float).copy()
         self.rotation_d = rotation
         self.tau_prev = None if tau is None else np.asarray(tau, dtype=float).copy()
+        self.stiffness = self.cfg.default_stiffness.copy()
+        self.damping = self.cfg.default_damping.copy()
+        self._gains_settled = False
         self._steps = 0
 
     def clamp_gains(
@@ -213,8 +220,18 @@ class CartesianImpedanceController:
         if float(self._ef @ self._ef) < 1e-18:
             self._ef[:] = 0.0
         rotation_d = self.rotation_d
-        self.stiffness += b * (target_stiffness - self.stiffness)
-        self.damping += b * (target_damping - self.damping)
+        if not (
+            self._gains_settled
+            and target_stiffness is self._k_target
+            and target_damping is self._d_target
+        ):
+            self.stiffness += b * (target_stiffness - self.stiffness)
+            self.damping += b * (target_damping - self.damping)
+            self._k_target, self._d_target = target_stiffness, target_damping
+            self._gains_settled = bool(
+                np.max(np.abs(target_stiffness - self.stiffness)) < 1e-9
+                and np.max(np.abs(target_damping - self.damping)) < 1e-9
+            )
 
         if mass_matrix is not None:
             x = np.linalg.solve(mass_matrix, jacobian.T)  # M^-1 J^T (7x6)
@@ -228,9 +245,10 @@ class CartesianImpedanceController:
         )
         xdot = jacobian @ dq
         if cfg.damping_uses_inertia:
+            # D xdot with D = A diag(h) + diag(h) A, A = L^1/2, h = d / 2 (no matrix built).
             half = 0.5 * self.damping
-            dmat = self._lambda_sqrt * half[None, :] + half[:, None] * self._lambda_sqrt
-            damping_force = dmat @ xdot
+            a_sqrt = self._lambda_sqrt
+            damping_force = a_sqrt @ (half * xdot) + half * (a_sqrt @ xdot)
         else:
             damping_force = self.damping * xdot
         force = self.stiffness * error - damping_force
@@ -240,10 +258,11 @@ class CartesianImpedanceController:
         )
         tau = tau_task + tau_ns + tau_gc
         if self.tau_prev is not None:
-            max_step = cfg.max_torque_rate * self.dt
-            tau = self.tau_prev + np.clip(tau - self.tau_prev, -max_step, max_step)
+            max_step = self._max_step
+            tau = self.tau_prev + np.minimum(np.maximum(tau - self.tau_prev, -max_step), max_step)
         self.last_unclamped = tau
-        self.saturated = np.abs(tau) >= cfg.torque_limits
-        tau = np.clip(tau, -cfg.torque_limits, cfg.torque_limits)
+        limits = cfg.torque_limits
+        self.saturated = np.abs(tau) >= limits
+        tau = np.minimum(np.maximum(tau, -limits), limits)
         self.tau_prev = tau
         return tau

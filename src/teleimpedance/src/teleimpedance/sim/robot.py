@@ -216,6 +216,7 @@ class SimRobot:
         b.changeConstraint(gear, gearRatio=-1.0, erp=0.1, maxForce=200.0)
         info = b.getDynamicsInfo(h.robot, h.hand_link)
         self._hand_com_local = np.asarray(info[3])  # COM in the link frame (inertial frame)
+        self._hand_origin_in_com = (-self._hand_com_local).tolist()
         self._ee_masses = [
             (link, b.getDynamicsInfo(h.robot, link)[0]) for link in (h.hand_link, *h.finger_joints)
         ]
@@ -246,6 +247,7 @@ class SimRobot:
         self.events: list[str] = []
         self.tau = np.zeros(7)
         self.ext_wrench_applied = np.zeros(6)
+        self._ext_active = False
         self._wrench_raw = np.zeros(6)
         self.wrench = np.zeros(6)
         self._wrench_alpha = (
@@ -346,6 +348,7 @@ class SimRobot:
         self.ext_wrench_applied = np.concatenate(
             [np.asarray(force, float), np.asarray(torque, float)]
         )
+        self._ext_active = bool(self.ext_wrench_applied.any())
 
     def _enter_hold(self, reason: str) -> None:
         if not self.holding:
@@ -384,12 +387,12 @@ class SimRobot:
         lin, ang = self.bullet.calculateJacobian(
             self.h.robot,
             self.h.hand_link,
-            (-self._hand_com_local).tolist(),
+            self._hand_origin_in_com,
             self.q9,
             self._zeros9,
             self._zeros9,
         )
-        return np.vstack([np.asarray(lin)[:, :7], np.asarray(ang)[:, :7]])
+        return np.asarray((lin, ang)).reshape(6, -1)[:, :7]
 
     def _estimate_wrench(self) -> None:
         """External wrench on the hand (base frame, at the hand origin) from the hand joint's F/T sensor.
@@ -456,12 +459,12 @@ class SimRobot:
                 self.damping,
             )
             self.tau = tau
-            if np.any(self.ctrl.saturated):
+            if self.ctrl.saturated.any():
                 self.saturated_steps += 1
             b.setJointMotorControlArray(
                 h.robot, self._arm, pybullet.TORQUE_CONTROL, forces=tau.tolist()
             )
-            if np.any(self.ext_wrench_applied):
+            if self._ext_active:
                 b.applyExternalForce(
                     h.robot,
                     h.hand_link,
