@@ -173,3 +173,69 @@ def test_tracker_rejects_a_bad_parameter_naming_it(start_node, test_node):
     assert proc.process.returncode != 0
     log = proc.log_text()
     assert "/trk_bad_param/" in log and "fusion" in log and "average" in log
+
+
+@pytest.mark.integration
+def test_webcam_publishes_frames_with_the_calibration_and_saves_a_new_one(
+    start_node, test_node, tmp_path
+):
+    """A video file stands in for the camera device."""
+    import cv2
+    import rospy
+    from sensor_msgs.msg import CameraInfo, Image
+    from sensor_msgs.srv import SetCameraInfo
+
+    video = tmp_path / "camera.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (640, 480))
+    assert writer.isOpened()
+    for i in range(300):
+        writer.write(np.full((480, 640, 3), i % 250, np.uint8))
+    writer.release()
+    calib = tmp_path / "camera.yaml"
+    calib.write_text((CONFIG / "camera_calibration_example.yaml").read_text())
+    ns = "/trk_webcam"
+    images: list[Image] = []
+    infos: list[CameraInfo] = []
+    subs = [
+        rospy.Subscriber(f"{ns}/camera/image_raw", Image, images.append),
+        rospy.Subscriber(f"{ns}/camera/camera_info", CameraInfo, infos.append),
+    ]
+    start_node(
+        "webcam",
+        name="trk_webcam",
+        params={"device": str(video), "calibration_file": str(calib), "fps": 30.0},
+        remap={
+            "camera/image_raw": f"{ns}/camera/image_raw",
+            "camera/camera_info": f"{ns}/camera/camera_info",
+            "camera/set_camera_info": f"{ns}/camera/set_camera_info",
+        },
+    )
+    try:
+        wait_for(lambda: len(images) >= 10 and len(infos) >= 10, 20.0)
+        img = images[-1]
+        assert (img.encoding, img.width, img.height, img.header.frame_id) == (
+            "bgr8",
+            640,
+            480,
+            "camera",
+        )
+        assert infos[-1].K[0] == 600.0 and infos[-1].header.frame_id == "camera"
+        assert images[-1].header.stamp > images[0].header.stamp
+        # camera_calibration's COMMIT: the new calibration is saved and used.
+        rospy.wait_for_service(f"{ns}/camera/set_camera_info", 10.0)
+        new = CameraInfo()
+        new.width, new.height = 640, 480
+        new.distortion_model = "plumb_bob"
+        new.K = [700.0, 0, 320, 0, 700.0, 240, 0, 0, 1]
+        new.D = [0.1, -0.05, 0, 0, 0]
+        new.R = [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0]
+        new.P = [700.0, 0, 320, 0, 0, 700.0, 240, 0, 0, 0, 1, 0]
+        resp = rospy.ServiceProxy(f"{ns}/camera/set_camera_info", SetCameraInfo)(new)
+        assert resp.success, resp.status_message
+        assert "700.0" in calib.read_text()
+        n = len(infos)
+        wait_for(lambda: len(infos) > n + 2, 10.0)
+        assert infos[-1].K[0] == 700.0 and list(infos[-1].D)[:2] == [0.1, -0.05]
+    finally:
+        for sub in subs:
+            sub.unregister()

@@ -85,7 +85,8 @@ class WebcamNode:
             button calls: writes the calibration to ``~calibration_file`` and uses it at once.
 
     Parameters:
-        ~device (str, default "0"): video device index (``0``) or path (``/dev/video0``).
+        ~device (str, default "0"): video device index (``0``) or path (``/dev/video0``; a video
+            file also works, played at ``~fps``).
         ~width, ~height (int, px, 640 x 480): requested resolution.
         ~fps (float, Hz, 30): requested frame rate.
         ~fourcc (str, default ""): requested pixel format, e.g. ``MJPG`` ("" = driver default).
@@ -158,6 +159,8 @@ class WebcamNode:
 
     def spin(self) -> None:
         failures = 0
+        # A camera's read() blocks until the next frame; the rate caps a faster source (a file).
+        rate = rospy.Rate(1.0 / self.period)
         while not rospy.is_shutdown():
             ok, frame = self.capture.read()
             if not ok or frame is None:
@@ -180,6 +183,7 @@ class WebcamNode:
             info.header.stamp = stamp
             self.pub_image.publish(image_to_msg(frame, stamp, self.frame_id))
             self.pub_info.publish(info)
+            rate.sleep()
 
     def close(self) -> None:
         self.capture.release()
