@@ -25,6 +25,7 @@ unit and frame of each.
 from __future__ import annotations
 
 import json
+import mmap
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -151,17 +152,18 @@ def _typestore(conns: Sequence[BagConnection]) -> Any:
 
 
 def zeros(shape: tuple[int, ...], dtype: Any) -> np.ndarray:
-    """A zero-filled array; large ones backed by a ``bytearray``.
+    """A zero-filled array; large ones in anonymous ``mmap`` memory.
 
     numpy asks the kernel for transparent huge pages (``madvise``) on its own large allocations;
     with the kernel's fault-time compaction this made filling a demonstration's image arrays 3-5x
-    slower on the machines this was measured on. Memory from a ``bytearray`` is plain.
+    slower on the machines this was measured on. Anonymous mmap memory is plain, and zero pages
+    cost nothing until written.
     """
     dt = np.dtype(dtype)
     nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
     if nbytes < 1 << 22:
         return np.zeros(shape, dtype=dt)
-    return np.frombuffer(bytearray(nbytes), dtype=dt).reshape(shape)
+    return np.frombuffer(mmap.mmap(-1, nbytes), dtype=dt).reshape(shape)
 
 
 class HoldSampler:
