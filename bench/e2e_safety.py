@@ -88,15 +88,24 @@ class Probe:
             return [s["reason"] for t, s in self.status if t0 <= t <= t1 and s["holding"]]
 
 
-def hold_figures(probe: Probe, t_cut: float, span: float) -> dict:
+def wait_hold(probe: Probe, t_cut: float, timeout: float = 10.0) -> float:
+    """Sim time of the first 'holding' status after t_cut (waits for it)."""
+    t0 = probe._t()
+    while probe._t() - t0 < timeout:
+        with probe.lock:
+            holds = [t for t, st in probe.status if t >= t_cut and st["holding"]]
+        if holds:
+            return holds[0]
+        time.sleep(0.02)
+    raise TimeoutError("teleop never reported holding after the cut")
+
+
+def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dict:
     """Figures of one cut: when teleop held, how far the robot went from there, how still it stayed."""
-    with probe.lock:
-        holds = [t for t, st in probe.status if t >= t_cut and st["holding"]]
-    t_hold = holds[0] if holds else float("nan")
     ee_hold = probe.last_before(probe.ee, t_hold)
-    after = probe.window(probe.ee, t_hold, t_cut + span)
-    settled = probe.window(probe.ee, t_hold + 1.0, t_cut + span)
-    cmds = probe.window(probe.cmd, t_hold + 0.2, t_cut + span)
+    after = probe.window(probe.ee, t_hold, t_end)
+    settled = probe.window(probe.ee, t_hold + 1.0, t_end)
+    cmds = probe.window(probe.cmd, t_hold + 0.2, t_end)
     ee_cut = probe.last_before(probe.ee, t_cut)
     return {
         "detection_delay": float(t_hold - t_cut),
@@ -104,15 +113,23 @@ def hold_figures(probe: Probe, t_cut: float, span: float) -> dict:
         "ee_travel_after_hold": float(np.max(np.linalg.norm(after - ee_hold, axis=1))),
         "drift_while_holding": float(np.max(np.linalg.norm(settled - settled[0], axis=1))),
         "command_change_while_holding": float(np.max(np.linalg.norm(cmds - cmds[0], axis=1))),
-        "reasons": sorted(set(probe.holding_reasons(t_cut, t_cut + span))),
+        "reasons": sorted(set(probe.holding_reasons(t_cut, t_end))),
     }
+
+
+def cut(probe: Probe, env: dict, node: str, span: float = 3.0) -> dict:
+    """Kill one node now and measure the hold."""
+    t_cut = probe._t()
+    subprocess.run(["rosnode", "kill", node], env=env, capture_output=True, check=True)
+    t_hold = wait_hold(probe, t_cut)
+    probe.wait_sim(max(0.0, t_hold + span - probe._t()))
+    return hold_figures(probe, t_cut, t_hold, probe._t())
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None)
-    parser.add_argument("--dump", action="store_true", help="print ee and command around the cut")
     args = parser.parse_args()
     port = free_port()
     log_dir = ROOT / "build" / "e2e_safety"
@@ -152,20 +169,7 @@ def main() -> int:
         probe.wait_sim(1.2)  # moving towards the peg now
 
         # 1. Cut the tracker: its camera stops, no more interface/pose.
-        t_cut = rospy.get_time()
-        subprocess.run(
-            ["rosnode", "kill", "/virtual_webcam"], env=env, capture_output=True, check=True
-        )
-        probe.wait_sim(3.0)
-        result["tracker_cut"] = hold_figures(probe, t_cut, 3.0)
-        if args.dump:
-            ee = probe.window(probe.ee, t_cut - 1.0, t_cut + 3.0)
-            with probe.lock:
-                ee_t = [t for t, _ in probe.ee if t_cut - 1.0 <= t <= t_cut + 3.0]
-                cm = [(t, v) for t, v in probe.cmd if t_cut - 1.0 <= t <= t_cut + 3.0]
-            for i in range(0, len(ee), 20):
-                c = min(cm, key=lambda tv: abs(tv[0] - ee_t[i]))
-                print(f"t={ee_t[i] - t_cut:+.2f} ee={np.round(ee[i], 4)} cmd={np.round(c[1], 4)}")
+        result["tracker_cut"] = cut(probe, env, "/virtual_webcam")
 
         # 2. Camera back: teleop resumes from where it holds, without a jump.
         restarted = subprocess.Popen(
@@ -175,12 +179,29 @@ def main() -> int:
             stderr=subprocess.DEVNULL,
         )
         t_back = rospy.get_time()
-        probe.wait_sim(3.0)
-        cmds = probe.window(probe.cmd, t_back, t_back + 3.0)
+        w0 = time.monotonic()
+        resumed = False
+        while not resumed and time.monotonic() - w0 < 60:
+            with probe.lock:
+                resumed = any(not s["holding"] for t, s in probe.status if t > t_back)
+            time.sleep(0.05)
+        probe.wait_sim(2.0)
+        cmds = probe.window(probe.cmd, t_back, rospy.get_time())
         steps = np.linalg.norm(np.diff(cmds, axis=0), axis=1)
         with probe.lock:
-            resumed = any(not s["holding"] for t, s in probe.status if t > t_back)
-        result["resume"] = {"resumed": resumed, "max_command_step": float(steps.max())}
+            t_resume = min(
+                (t for t, s in probe.status if t > t_back and not s["holding"]), default=0
+            )
+            before = [v for t, v in probe.cmd if t < t_resume - 0.05]
+            after = [v for t, v in probe.cmd if t >= t_resume - 0.05]
+        # The command at the moment teleop resumes (the first one that follows the hand again)
+        # against the held one: the clutch re-anchors, so nothing jumps.
+        jump = float(np.linalg.norm(after[0] - before[-1])) if before and after else float("nan")
+        result["resume"] = {
+            "resumed": resumed,
+            "jump_at_resume": jump,
+            "max_command_step": float(steps.max()),
+        }
 
         # 3. Cut the device while the robot moves: the bridge reports the disconnection.
         w0 = time.monotonic()
@@ -191,10 +212,7 @@ def main() -> int:
             if time.monotonic() - w0 > 60:
                 break
             time.sleep(0.02)
-        t_cut = rospy.get_time()
-        subprocess.run(["rosnode", "kill", "/virtual_m5"], env=env, capture_output=True, check=True)
-        probe.wait_sim(3.0)
-        result["device_cut"] = hold_figures(probe, t_cut, 3.0)
+        result["device_cut"] = cut(probe, env, "/virtual_m5")
     finally:
         if restarted is not None:
             restarted.terminate()

@@ -58,6 +58,8 @@ class TeleopNode:
         interface/haptic (std_msgs/Float32): vibration intensity 0..1, at most ``~haptic_rate``.
         teleop/status (std_msgs/String, latched): JSON {holding, reason, engaged, scaling,
             stiffness}; on every hold/resume and at ``~status_rate``.
+        teleop/desired_pose (geometry_msgs/PoseStamped): the commanded pose, for rviz (only
+            while someone subscribes).
 
     Parameters (see config/teleop.yaml for all of them, with units):
         ~base_frame (str, default panda_link0), ~watchdog_rate (float, Hz, 50),
@@ -94,6 +96,9 @@ class TeleopNode:
         self.pub_grip = rospy.Publisher("teleop/gripper", GripperCommand, queue_size=2, latch=True)
         self.pub_haptic = rospy.Publisher("interface/haptic", Float32, queue_size=2)
         self.pub_status = rospy.Publisher("teleop/status", String, queue_size=2, latch=True)
+        self.pub_desired = rospy.Publisher("teleop/desired_pose", PoseStamped, queue_size=2)
+        self.desired_msg = PoseStamped()
+        self.desired_msg.header.frame_id = self.base_frame
         self.cmd_msg = ImpedanceCommand()
         self.cmd_msg.header.frame_id = self.base_frame
 
@@ -185,6 +190,10 @@ class TeleopNode:
         msg.stiffness = [float(v) for v in out.stiffness]
         msg.damping = [float(v) for v in out.damping]
         self.pub_cmd.publish(msg)
+        if self.pub_desired.get_num_connections() > 0:
+            self.desired_msg.header.stamp = msg.header.stamp
+            self.desired_msg.pose = msg.pose
+            self.pub_desired.publish(self.desired_msg)
         if out.gripper is not None:
             grip = GripperCommand()
             grip.header.stamp = msg.header.stamp

@@ -1,0 +1,42 @@
+"""Safety through the whole chain: cutting the tracker's camera or the device mid-run makes the
+robot hold (bench/e2e_safety.py drives the run on its own master and measures)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from rosharness import ROOT
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_cutting_the_tracker_or_the_device_holds_the_robot(tmp_path):
+    out = tmp_path / "safety.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "e2e_safety.py"), "--seed", "2", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    r = json.loads(out.read_text())
+    for cut, reason in (
+        ("tracker_cut", "interface pose stale"),
+        ("device_cut", "device disconnected"),
+    ):
+        fig = r[cut]
+        assert reason in fig["reasons"], fig
+        # Holding: the command is frozen and the robot stays within 5 mm.
+        assert fig["command_change_while_holding"] < 1e-4, fig
+        assert fig["drift_while_holding"] < 0.005, fig
+        # It brakes from the expert's speed: no running on to a far target, no jump.
+        assert fig["ee_travel_after_hold"] < 0.03, fig
+    # The camera back: teleop resumes from the held pose without a jump (1 mm).
+    assert r["resume"]["resumed"]
+    assert r["resume"]["jump_at_resume"] < 0.001, r["resume"]
+    # Afterwards it follows the moving hand: steps are bounded by the speed limit (0.5 m/s).
+    assert r["resume"]["max_command_step"] < 0.005, r["resume"]
