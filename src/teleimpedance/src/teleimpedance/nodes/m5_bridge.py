@@ -432,6 +432,7 @@ class M5Bridge:
                     link.announced = True
                     self._update_connected()
                 reason = session.poll(now)
+                self._flush(link)  # frames a deadline rescan recovered
         except OSError as exc:
             reason = f"transport error: {exc}"
         except Exception as exc:  # a bug must end this session, not leave it half alive
