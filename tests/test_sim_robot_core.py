@@ -253,6 +253,12 @@ def test_nan_and_out_of_workspace_commands_are_rejected(config):
         assert sim.set_command(p0, q0, k, damping(k)) and not sim.holding
         assert not sim.set_command([2.0, 0.0, 0.5], q0, k, damping(k))
         assert len(events) == 2 and "workspace" in events[1]
+        # A target far from the hand (a jump) is refused too.
+        assert sim.set_command(p0, q0, k, damping(k))
+        assert not sim.set_command(p0 + [0.0, 0.35, 0.0], q0, k, damping(k))
+        assert len(events) == 3 and "away from the hand" in events[2]
+        sim.step(500)
+        assert np.linalg.norm(sim.position - p0) < 0.002
     finally:
         sim.close()
 

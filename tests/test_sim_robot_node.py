@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 import pytest
@@ -93,8 +94,13 @@ def test_node_publishes_and_follows_commands(test_node, start_node):
 
         wait_for(moved, 30, interval=0.02)
         wait_for(lambda: abs(sum(latest.get("/joint_states").position[7:9]) - 0.06) < 0.002, 20)
-        clock = latest.get("/clock").clock.to_sec()
-        assert clock > 0.1
+        # real_time: true paces the sim clock to the wall clock (never faster).
+        c0, w0 = latest.get("/clock").clock.to_sec(), time.monotonic()
+        for _ in range(75):  # keep commanding, so no stale-command hold starts here
+            cmd_pub.publish(cmd)
+            time.sleep(0.02)
+        c1, w1 = latest.get("/clock").clock.to_sec(), time.monotonic()
+        assert 0.2 < (c1 - c0) / (w1 - w0) < 1.1
         # A NaN command is rejected: the hand stays where it is, and the node says so once.
         cmd.pose.position.x = float("nan")
         for _ in range(20):
@@ -104,6 +110,16 @@ def test_node_publishes_and_follows_commands(test_node, start_node):
         assert abs(p.y - (start.position.y + 0.03)) < 0.005
         wait_for(lambda: "NaN" in proc.log_text(), 10)
         assert proc.log_text().count("holding the current pose") <= 2
+        # sim/reset puts the robot back into the ready pose; the clock keeps going.
+        from std_srvs.srv import Trigger
+
+        rospy.wait_for_service("/sim/reset", timeout=10)
+        assert rospy.ServiceProxy("/sim/reset", Trigger)().success
+        before = latest.get("/clock").clock.to_sec()
+        wait_for(lambda: latest.get("/clock").clock.to_sec() > before + 0.05, 10)
+        p = latest.get("/robot/ee_pose").pose.position
+        assert abs(p.y - start.position.y) < 0.002 and abs(p.x - start.position.x) < 0.002
+        assert latest.get("/clock").clock.to_sec() > c1
         assert proc.alive()
     finally:
         for sub in subs:

@@ -76,6 +76,7 @@ safety:
   command_timeout: 0.1            # a command older than this (sim time since it arrived) -> hold [s]
   workspace_min: [0.05, -0.7, 0.03]  # box for the commanded hand position, x y z [m]
   workspace_max: [0.9, 0.7, 1.0]
+  max_target_distance: 0.3        # a commanded position farther than this from the hand -> hold [m]
 
 wrench:
   filter_time_constant: 0.01      # first-order filter of the estimated external wrench [s]

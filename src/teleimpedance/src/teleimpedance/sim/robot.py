@@ -5,8 +5,8 @@ runs the Cartesian impedance controller (:mod:`teleimpedance.sim.controller`) ev
 drives the gripper, estimates the external wrench and reports the task status. Time is the
 simulation's own clock (``SimRobot.time``, seconds since the start), advanced by :meth:`SimRobot.step`.
 
-Safety (the robot never jumps): a command is rejected when any number in it is NaN/inf or its
-position lies outside the workspace box; a command older than ``command_timeout`` (sim time since it
+Safety (the robot never jumps): a command is rejected when any number in it is NaN/inf, its
+position lies outside the workspace box or farther than ``max_target_distance`` from the hand; a command older than ``command_timeout`` (sim time since it
 arrived) is stale. In both cases the robot holds the hand pose measured at that moment, with the last
 valid stiffness and damping, until a new valid command arrives. Each hold episode is reported once
 through ``on_event`` (not at 1 kHz).
@@ -93,6 +93,7 @@ class SimConfig:
     command_timeout: float = 0.1
     workspace_min: np.ndarray = field(default_factory=lambda: np.array([0.05, -0.7, 0.03]))
     workspace_max: np.ndarray = field(default_factory=lambda: np.array([0.9, 0.7, 1.0]))
+    max_target_distance: float = 0.3
     wrench_filter_time_constant: float = 0.01
 
     @classmethod
@@ -127,6 +128,7 @@ class SimConfig:
             command_timeout=_f(safe, "command_timeout", sp, 0.1, 1e-4),
             workspace_min=_v3(safe, "workspace_min", sp, (0.05, -0.7, 0.03)),
             workspace_max=_v3(safe, "workspace_max", sp, (0.9, 0.7, 1.0)),
+            max_target_distance=_f(safe, "max_target_distance", sp, 0.3, 1e-3),
             wrench_filter_time_constant=_f(wr, "filter_time_constant", wp, 0.01),
         )
         if cfg.time_step > 0.01:
@@ -273,7 +275,8 @@ class SimRobot:
         """Accept an impedance command (base frame; quaternion x y z w; gains as in the message).
 
         Returns:
-            True if accepted; False if rejected (NaN/inf, bad quaternion, outside the workspace):
+            True if accepted; False if rejected (NaN/inf, bad quaternion, outside the workspace,
+            too far from the hand):
             the robot then holds its current pose with the last valid gains.
         """
         try:
@@ -299,6 +302,13 @@ class SimRobot:
         if np.any(p < self.cfg.workspace_min) or np.any(p > self.cfg.workspace_max):
             self._enter_hold(
                 f"command position {np.round(p, 3).tolist()} outside the workspace box rejected"
+            )
+            return False
+        distance = float(np.linalg.norm(p - self.position))
+        if distance > self.cfg.max_target_distance:
+            self._enter_hold(
+                f"command {distance:.3f} m away from the hand (> {self.cfg.max_target_distance} m)"
+                " rejected"
             )
             return False
         self.target_position = p
