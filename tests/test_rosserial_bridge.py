@@ -513,3 +513,60 @@ def test_bridge_startup_errors_are_clear(test_node, start_node):
         holder.close()
     assert f"cannot listen on all interfaces, TCP port {busy}" in taken.log_text()
     assert "/m5_bridge_bad/transport = 'usb': must be 'tcp' or 'serial'" in bad.log_text()
+
+
+def test_time_replies_use_sim_time():
+    """Under /use_sim_time the device is synced to /clock (own master: the flag is global)."""
+    import subprocess
+
+    from rosharness import NodeProcess, RosCore
+
+    core = RosCore()
+    core.start()
+    procs = []
+    clock = None
+    try:
+        subprocess.run(
+            ["rosparam", "set", "/use_sim_time", "true"], env=core.env(), check=True, timeout=20
+        )
+        clock = subprocess.Popen(
+            [
+                "rostopic",
+                "pub",
+                "-r",
+                "50",
+                "/clock",
+                "rosgraph_msgs/Clock",
+                "{clock: {secs: 1234, nsecs: 0}}",
+            ],
+            env=core.env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        port = free_port()
+        procs.append(
+            NodeProcess(core, "m5_bridge", name="m5_bridge_simtime", params={"port": port})
+        )
+
+        def factory(send):
+            return DeviceNode(
+                send,
+                publishers=[
+                    EndpointSpec("dev/x", "std_msgs/Empty", "d41d8cd98f00b204e9800998ecf8427e")
+                ],
+            )
+
+        dev = ScriptedDevice(factory, sock=wait_for(lambda: _try_connect(port), 20.0))
+        wait_for(lambda: dev.node.synced_once, 10.0)
+        # The first reply may precede the first /clock message (time 0); later ones carry 1234 s.
+        dev.node.sync_period = 0.2
+        wait_for(lambda: abs(dev.node.time(time.monotonic()) - 1234.0) < 1.0, 10.0)
+        dev.close()
+    finally:
+        for p in procs:
+            p.stop()
+        if clock is not None:
+            clock.terminate()
+            clock.wait(10)
+        core.stop()
