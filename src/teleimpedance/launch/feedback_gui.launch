@@ -1,9 +1,14 @@
 <launch>
   <!-- The operator's screen (paper Fig. 2c) on feedback/image. -->
   <arg name="config" default="$(find teleimpedance)/config/feedback_gui.yaml" doc="YAML with the feedback_gui parameters"/>
-  <arg name="teleop_config" default="$(find teleimpedance)/config/teleop.yaml" doc="teleop YAML: the stiffness bars' ranges"/>
-  <node pkg="teleimpedance" type="feedback_gui" name="feedback_gui" output="screen">
+  <arg name="teleop_config" default="$(find teleimpedance)/config/teleop.yaml" doc="teleop YAML (or overlay) whose fsr_*/k_min, k_max give the stiffness bars' ranges"/>
+  <arg name="static_image_topic" default="robot/static_camera/image_raw" doc="image topic of the static camera view"/>
+  <arg name="wrist_image_topic" default="robot/wrist_camera/image_raw" doc="image topic of the wrist camera view"/>
+  <arg name="machine" default="" doc="machine tag to run on (empty: local)"/>
+  <node pkg="teleimpedance" type="feedback_gui" name="feedback_gui" output="screen" machine="$(arg machine)">
     <rosparam command="load" file="$(arg config)" subst_value="true"/>
     <rosparam command="load" file="$(arg teleop_config)" ns="teleop"/>
+    <remap from="robot/static_camera/image_raw" to="$(arg static_image_topic)"/>
+    <remap from="robot/wrist_camera/image_raw" to="$(arg wrist_image_topic)"/>
   </node>
 </launch>

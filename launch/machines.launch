@@ -1,0 +1,18 @@
+<launch>
+  <!-- Two machines: the operator side (camera, tracker, M5 bridge, teleop, screen) and the robot
+       side (the robot: franka_ros + franka_adapter). Included by real.launch; nodes choose one with
+       machine="operator" or machine="robot". An address that is this host runs locally.
+       Each remote machine needs this workspace built at <workspace>, and ssh access for <user>. -->
+  <arg name="operator_address" default="localhost" doc="host name or IP of the operator-side machine"/>
+  <arg name="operator_user" default="$(optenv USER)" doc="ssh user on the operator-side machine"/>
+  <arg name="operator_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the operator-side machine"/>
+  <arg name="robot_address" default="localhost" doc="host name or IP of the robot-side machine (the one with the FCI connection)"/>
+  <arg name="robot_user" default="$(optenv USER)" doc="ssh user on the robot-side machine"/>
+  <arg name="robot_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the robot-side machine"/>
+  <arg name="timeout" default="20.0" doc="seconds to wait for a remote roslaunch to come up"/>
+
+  <machine name="operator" address="$(arg operator_address)" user="$(arg operator_user)"
+           env-loader="$(arg operator_workspace)/devel/env.sh" timeout="$(arg timeout)"/>
+  <machine name="robot" address="$(arg robot_address)" user="$(arg robot_user)"
+           env-loader="$(arg robot_workspace)/devel/env.sh" timeout="$(arg timeout)"/>
+</launch>
