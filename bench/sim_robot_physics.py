@@ -8,8 +8,8 @@ Prints, for the same scene and the same run (so machine load affects both alike)
   impedance law, filters, torque limits, wrench estimate, physics) while tracking a moving target,
   as a real-time factor (sim seconds per wall second at 1 kHz; target >= 5) and as a ratio to
   the baseline;
-- optionally the cost of publishing-side reads (joint_state, ee_pose, object_poses, task_state)
-  at the node's default 200 Hz.
+- the same with the node's reads (joint_state and ee_pose at 200 Hz, object_poses and task_state
+  at 50 Hz: the node's default rates), without ROS serialisation.
 
 Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 5]`` (one core).
 """
@@ -61,8 +61,9 @@ def controlled(seconds: float, with_reads: bool) -> tuple[float, float, int]:
         if with_reads and i % read_every == 0:
             sim.joint_state()
             sim.ee_pose()
-            sim.object_poses()
-            sim.task_state()
+            if i % (4 * read_every) == 0:
+                sim.object_poses()
+                sim.task_state()
     rate = steps / (time.perf_counter() - t0)
     cpu = steps / (time.process_time() - c0)
     sat = sim.saturated_steps
@@ -88,7 +89,7 @@ def main() -> None:
         "   (target >= 5x on one core)"
     )
     print(
-        f"  + state reads at 200 Hz (node side):       {reads / 1e3:6.1f}x | {reads_cpu / 1e3:6.1f}x"
+        f"  + the node's state reads (200 / 50 Hz):    {reads / 1e3:6.1f}x | {reads_cpu / 1e3:6.1f}x"
     )
     print(
         f"controller step vs bare step: {base_cpu / ctrl_cpu:4.2f}x the CPU time;"
