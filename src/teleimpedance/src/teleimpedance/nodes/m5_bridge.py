@@ -338,6 +338,12 @@ class M5Bridge:
         ):
             if hasattr(socket, opt):
                 conn.setsockopt(socket.IPPROTO_TCP, getattr(socket, opt), value)
+        if hasattr(socket, "TCP_USER_TIMEOUT"):
+            # Keepalive only probes an idle link; while haptic data is in flight, unacknowledged
+            # data for the same time ends the connection instead.
+            c = self.config
+            limit_ms = 1000 * (c.keepalive_idle + c.keepalive_interval * c.keepalive_count)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_USER_TIMEOUT, limit_ms)
 
     def _serve_tcp(self) -> None:
         assert self._server is not None
