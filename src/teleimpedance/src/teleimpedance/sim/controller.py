@@ -105,12 +105,6 @@ class ControllerConfig:
         return cfg
 
 
-def sqrtm_spd(a: np.ndarray) -> np.ndarray:
-    """Square root of a symmetric positive (semi-)definite matrix (eigen-decomposition)."""
-    w, v = np.linalg.eigh(0.5 * (a + a.T))
-    return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
-
-
 def orientation_error(target: Rotation, current: Rotation) -> np.ndarray:
     """Rotation vector (base frame) that turns ``current`` into ``target`` [rad], |.| <= pi."""
     return (target * current.inv()).as_rotvec()
@@ -141,6 +135,7 @@ class CartesianImpedanceController:
         self.damping = cfg.default_damping.copy()
         self.tau_prev: np.ndarray | None = None
         self._max_step = cfg.max_torque_rate * self.dt
+        self._eye7 = np.eye(7)
         self._gains_settled = False
         self._k_target: np.ndarray | None = None
         self._d_target: np.ndarray | None = None
@@ -235,10 +230,13 @@ class CartesianImpedanceController:
 
         if mass_matrix is not None:
             x = np.linalg.solve(mass_matrix, jacobian.T)  # M^-1 J^T (7x6)
-            lam_inv = jacobian @ x
-            lam = np.linalg.solve(lam_inv + 1e-6 * np.eye(6), np.eye(6))
-            self._lambda_sqrt = sqrtm_spd(lam)
-            self._ns_proj = np.eye(7) - jacobian.T @ lam @ x.T
+            # One eigen-decomposition of L^-1 = J M^-1 J^T gives both L and L^1/2 (eigenvalues
+            # floored: near a singularity the task inertia stays bounded).
+            w, v = np.linalg.eigh(jacobian @ x)
+            w = np.maximum(w, 1e-6)
+            lam = (v / w) @ v.T
+            self._lambda_sqrt = (v / np.sqrt(w)) @ v.T
+            self._ns_proj = self._eye7 - jacobian.T @ lam @ x.T
 
         error = np.concatenate(
             [self.position_d - position, orientation_error(rotation_d, rotation)]
