@@ -97,3 +97,20 @@ def test_metadata_is_json_and_the_stop_message_overrides():
     merged = {**json.loads(json.dumps(start)), **json.loads(json.dumps(stop))}
     assert merged["success"] is True and merged["task"] == "peg_in_hole"
     assert merged["bag"] == "demo_1.bag" and merged["message_counts"] == {"/a": 3}
+
+
+def test_image_downscale_keeps_every_nth_pixel():
+    pytest.importorskip("rospy")
+    import numpy as np
+    from sensor_msgs.msg import Image
+
+    from teleimpedance.nodes.demo_recorder import downscale
+
+    img = np.arange(6 * 8 * 3, dtype=np.uint8).reshape(6, 8, 3)
+    msg = Image(height=6, width=8, encoding="rgb8", step=24, data=img.tobytes())
+    msg.header.stamp.secs = 7
+    out = downscale(msg, 2)
+    assert (out.height, out.width, out.step) == (3, 4, 12)
+    assert out.header.stamp.secs == 7 and out.encoding == "rgb8"
+    np.testing.assert_array_equal(np.frombuffer(out.data, np.uint8).reshape(3, 4, 3), img[::2, ::2])
+    assert downscale(msg, 1) is msg
