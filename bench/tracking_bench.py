@@ -6,7 +6,9 @@ Run: ``./catkin_ws.sh run python bench/tracking_bench.py [--poses 400] [--seed 1
    central part of a 640x480 image, any yaw, tilt up to 40 deg), rendered with noise and blur;
    every pose tracked from scratch (no history, no filter), error of the interface frame T_WhI.
 2. Speed: on the same frames, single-threaded, the tracker's time per frame against the bare
-   ``ArucoDetector.detectMarkers`` with the same detector parameters (like for like).
+   ``ArucoDetector.detectMarkers`` with the same detector parameters (like for like): once per
+   independent pose (acquisition: the full candidate search every frame) and once while tracking
+   a continuous motion (the rigid fusion's fast path).
 3. Lag: a hand moving at 0.5 m/s on a circle, rendered at 30 fps; the lag is the time shift of
    the ground truth that minimises the RMS position error of the tracker's output.
 """
@@ -200,6 +202,57 @@ def lag(args: argparse.Namespace) -> None:
     print("target: lag <= 1 frame at 0.5 m/s")
 
 
+def sequence_speed(args: argparse.Namespace) -> None:
+    """Speed while tracking: a continuous motion, so the rigid fusion's fast path (the last pose
+    refined over all corners) applies; per frame the fastest of --repeats passes."""
+    cube = build_cube()
+    cam = CameraModel.pinhole()
+    T_WhC = look_at([0.55, 0.0, 0.25], [0.0, 0.0, 0.0])
+    T_CWh = invert_T(T_WhC)
+    renderer = CubeRenderer(cube, cam.K, cam.width, cam.height, seed=4)
+    fps, n = 30.0, 150
+    ts = np.arange(n) / fps
+    print(
+        f"\nSpeed while tracking: {n} frames of a hand moving at up to ~0.4 m/s and turning, "
+        f"{fps:.0f} fps, single-threaded, fastest of {args.repeats} passes per frame"
+    )
+    print(
+        f"{'background':<12}{'bare detect [ms]':>18}{'rigid [ms]':>12}{'rigid ratio':>13}"
+        f"{'paper [ms]':>12}{'paper ratio':>13}"
+    )
+    for clutter in (True, False):
+        opt = RenderOptions(blur_sigma=0.7, noise_sigma=3.0, clutter=clutter)
+        frames = []
+        for t in ts:
+            R = Rotation.from_euler(
+                "zx", [40 * np.sin(0.7 * t), 15 * np.sin(1.1 * t)], degrees=True
+            )
+            p = [0.05 * np.sin(2.0 * t), 0.12 * np.sin(3.0 * t), 0.06 * np.cos(2.5 * t)]
+            frames.append(renderer.render(T_CWh @ make_T(R, p), options=opt))
+        detector = CubeTracker(cube, T_WhC, TrackerConfig()).detector
+        bare = np.full(n, np.inf)
+        best = {k: np.full(n, np.inf) for k in ("rigid", "paper")}
+        for _ in range(args.repeats):
+            trackers = {
+                "rigid": CubeTracker(cube, T_WhC, TrackerConfig()),
+                "paper": CubeTracker(cube, T_WhC, TrackerConfig(fusion="paper")),
+            }
+            for i, (t, img) in enumerate(zip(ts, frames, strict=True)):
+                t0 = time.perf_counter()
+                detector.detectMarkers(img)
+                bare[i] = min(bare[i], time.perf_counter() - t0)
+                for k, trk in trackers.items():
+                    t0 = time.perf_counter()
+                    trk.process(img, cam.K, cam.D, float(t))
+                    best[k][i] = min(best[k][i], time.perf_counter() - t0)
+        b = bare.mean()
+        print(
+            f"{'cluttered' if clutter else 'plain grey':<12}{1e3 * b:>18.2f}"
+            f"{1e3 * best['rigid'].mean():>12.2f}{best['rigid'].mean() / b:>13.2f}"
+            f"{1e3 * best['paper'].mean():>12.2f}{best['paper'].mean() / b:>13.2f}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=400, help="poses in the accuracy sweep")
@@ -210,6 +263,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     accuracy_and_speed(args)
+    sequence_speed(args)
     lag(args)
 
 

@@ -52,3 +52,4 @@ visibility_alpha: 0.45          # a face facing the camera more than this (cos o
 marker_outlier_px: 3.0          # a marker missing the joint pose by more (RMS) is dropped [px]
 min_alpha: 0.3                  # a marker seen more edge-on than this (cos of the view angle, joint pose) is dropped when better ones are seen [1]
 max_marker_error: 1.5           # a marker whose own IPPE fit leaves more RMS error is no image of a square (corner merged with the background): dropped [px]
+track_px: 1.0                   # while tracking, the last pose refined over all corners is kept if every marker fits within this RMS, else the full search runs [px]; 0 = always full

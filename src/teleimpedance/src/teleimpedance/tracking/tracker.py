@@ -219,6 +219,9 @@ class RigidSettings:
             of a sliver are ill-defined along its edges [1].
         max_marker_error: a marker whose own IPPE fit leaves a larger RMS error is no image of a
             square (a corner merged with the background) and is dropped [px].
+        track_px: while tracking (a pose in the last ``filter_reset_gap``), the last pose refined
+            over all corners is kept when every marker fits it within this RMS; otherwise (and
+            at acquisition) the full candidate search runs [px]; 0 = always the full search.
     """
 
     max_candidates: int = 3
@@ -230,6 +233,7 @@ class RigidSettings:
     marker_outlier_px: float = 3.0
     min_alpha: float = 0.3
     max_marker_error: float = 1.5
+    track_px: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -360,6 +364,39 @@ class RigidSolver:
             used = [i for k, i in enumerate(used) if k != worst]
             cands = [best.T_CI, *cands]
         return best
+
+    def track(
+        self,
+        detections: list[Detection],
+        K: np.ndarray,
+        D: np.ndarray,
+        prior_T_CI: np.ndarray,
+    ) -> RigidSolution | None:
+        """Fast path while tracking: refine the last pose over all corners, no IPPE.
+
+        Returns None (use :meth:`solve`) unless the refined pose fits every used marker within
+        ``track_px`` RMS; markers seen edge-on under the last pose stay out as in :meth:`solve`.
+        """
+        s = self.settings
+        used = [d.marker_id for d in detections]
+        alphas = [self._alpha(prior_T_CI, i) for i in used]
+        if not any(a >= s.min_alpha for a in alphas):
+            return None
+        used = [i for i, a in zip(used, alphas, strict=True) if a >= s.min_alpha]
+        by_id = {d.marker_id: d for d in detections}
+        obj = np.concatenate([self._corners_I[i] for i in used])
+        img = np.concatenate([by_id[i].corners for i in used])
+        rvec, tvec = rvec_tvec_from_T(prior_T_CI)
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, D, rvec, tvec, _LM_CRITERIA)
+        T = T_from_rvec_tvec(rvec, tvec)
+        if T[2, 3] <= 0:
+            return None
+        proj = _project(obj, T, K, D)
+        sq = np.sum((proj - img) ** 2, axis=1)
+        per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
+        if per_marker.max() > s.track_px:
+            return None
+        return RigidSolution(T, float(np.sqrt(sq.mean())), sorted(used), False)
 
     def _alpha(self, T_CI: np.ndarray, marker_id: int) -> float:
         c_I, n_I = self._centres_normals_I[marker_id]
@@ -585,6 +622,8 @@ class CubeTracker:
     ) -> TrackResult:
         if not detections:
             return TrackResult(False, reason="no markers")
+        if self.config.fusion == "rigid":
+            return self._fuse_rigid(detections, None, K, D, image_size, t)
         poses = ippe_marker_poses(detections, self.cube, K, D)
         if self.config.fusion == "paper":
             fused = fuse_paper(poses, self.cube, self.T_WhC, self.config.alpha_threshold)
@@ -615,7 +654,7 @@ class CubeTracker:
     def _fuse_rigid(
         self,
         detections: list[Detection],
-        poses: list[MarkerPose],
+        poses: list[MarkerPose] | None,
         K: np.ndarray,
         D: np.ndarray,
         image_size: tuple[int, int],
@@ -624,7 +663,14 @@ class CubeTracker:
         c = self.config
         recent = self._last_t is not None and t - self._last_t <= c.prior_memory
         prior = self.T_CWh @ self._last_T_WhI if recent and self._last_T_WhI is not None else None
-        sol = self.solver.solve(detections, poses, K, D, image_size, prior)
+        sol = None
+        tracking = self._last_t is not None and 0 <= t - self._last_t <= c.filter_reset_gap
+        if prior is not None and tracking and self.solver.settings.track_px > 0:
+            sol = self.solver.track(detections, K, D, prior)
+        if sol is None:
+            if poses is None:
+                poses = ippe_marker_poses(detections, self.cube, K, D)
+            sol = self.solver.solve(detections, poses, K, D, image_size, prior)
         if sol is None:
             return TrackResult(False, reason="no consistent pose")
         if sol.rms > c.max_reprojection_error:
