@@ -181,14 +181,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             for w in d["warnings"]:
                 LOG.warning(w)
         settings = {"rate_hz": args.rate, "clock": args.clock, "format": args.format}
-        if args.format == "npz":
-            write_index(out, demos, failed, settings)
-        elif demos:
+        if args.format == "hdf5" and demos:
             parts = [Path(d["file"]) for d in demos]
             hdf5_names = merge_hdf5(parts, out / HDF5_NAME, ENV_ARGS, args.valid_fraction)
             for d, n in zip(demos, hdf5_names, strict=True):
                 d["file"] = f"{HDF5_NAME}:data/{n}"
-            write_index(out, demos, failed, settings)
+        write_index(out, demos, failed, settings)
     finally:
         if part_dir is not None:
             shutil.rmtree(part_dir, ignore_errors=True)
