@@ -175,7 +175,7 @@ def test_stiffness_is_real_translation_and_rotation(sim):
             f = np.zeros(3)
             f[axis] = force
             sim.apply_external_wrench(f)
-            hold(sim, p0, q0, k, 1.2)
+            hold(sim, p0, q0, k, 0.8)
             deflection = sim.position[axis] - p0[axis]
             assert deflection == pytest.approx(force / k_axis, rel=0.15), (axis, k_axis)
             # The estimated external wrench sees the applied force.
@@ -189,7 +189,7 @@ def test_stiffness_is_real_translation_and_rotation(sim):
             t = np.zeros(3)
             t[axis] = torque
             sim.apply_external_wrench([0, 0, 0], t)
-            hold(sim, p0, q0, k, 1.2)
+            hold(sim, p0, q0, k, 0.8)
             rot = (sim.rotation * Rotation.from_quat(q0).inv()).as_rotvec()
             assert rot[axis] == pytest.approx(torque / k_rot, rel=0.15), (axis, k_rot)
             assert sim.wrench[3 + axis] == pytest.approx(torque, rel=0.1)
