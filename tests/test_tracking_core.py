@@ -393,3 +393,34 @@ def test_debug_image_shows_detections_and_axes(cube, renderer):
         img.copy(), tracker.process(renderer.render(None), CAM.K, CAM.D, 0.1), CAM.K, CAM.D, T_CWh
     )
     assert (lost[:, :, 2].astype(int) - lost[:, :, 1]).max() > 100  # red "lost" text
+
+
+def test_a_broken_marker_quad_is_left_out_while_tracking(cube):
+    """Ideal detections by projection; then one corner of one marker is pulled 8 px away (as
+    when a dark background merges with the marker's border): that marker is left out, the pose
+    does not move."""
+    from teleimpedance.tracking.tracker import Detection
+
+    T_WhI = make_T(Rotation.from_euler("z", 30, degrees=True), [0.0, 0.02, 0.0])
+    T_CI = T_CWh @ T_WhI
+
+    def detections(broken: bool) -> list[Detection]:
+        out = []
+        for marker_id in (0, 3):
+            P = cube.corners_in_interface(marker_id) @ T_CI[:3, :3].T + T_CI[:3, 3]
+            uv = P @ CAM.K.T
+            uv = uv[:, :2] / uv[:, 2:]
+            if broken and marker_id == 3:
+                uv[2] += [8.0, 3.0]
+            out.append(Detection(marker_id, uv))
+        return out
+
+    tracker = CubeTracker(cube, T_WhC, TrackerConfig(filter="none"))
+    for k in range(3):
+        res = tracker.process_detections(detections(False), CAM.K, CAM.D, (640, 480), k / 30)
+        assert res.valid and pose_error(res.T_WhI, T_WhI)[0] < 1e-4
+        assert res.marker_ids == [0, 3]
+    res = tracker.process_detections(detections(True), CAM.K, CAM.D, (640, 480), 3 / 30)
+    assert res.valid and res.marker_ids == [0]
+    dp, dr = pose_error(res.T_WhI, T_WhI)
+    assert dp < 1e-4 and dr < 0.01
