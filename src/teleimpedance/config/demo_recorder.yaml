@@ -21,7 +21,7 @@ image_downscale: 1        # [1] keep every n-th row and column of the images (1 
 compression: none         # bag chunk compression: none, lz4 (fast) or bz2 (small, CPU-heavy)
 chunk_threshold: 262144   # [bytes] a chunk is written once this much data is buffered
 flush_period: 0.5         # [s, wall clock] open chunk flushed to the kernel this often (SIGKILL loses at most this)
-min_free_space_mb: 500    # [MB] refuse to start a recording with less free disk space than this
+min_free_space_mb: 500    # [MB] refuse to start below this much free disk space; a recording stops cleanly below 1/4 of it
 queue_size: 2000          # [messages] subscriber queue for the state/command topics (no drops at 250 Hz)
 image_queue_size: 100     # [messages] subscriber queue for each camera
 status_rate: 2.0          # [Hz, wall clock] recorder/status publication rate (also on every change)

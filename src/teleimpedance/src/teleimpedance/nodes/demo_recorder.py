@@ -23,6 +23,7 @@ from teleimpedance.recording.core import (
     RecorderLogic,
     default_output_dir,
     finished_path,
+    free_bytes,
     git_revision,
     start_metadata,
     stop_metadata,
@@ -102,7 +103,8 @@ class DemoRecorderNode:
         ~prefix (str, ``demo``). ~topics, ~image_topics (list of str, relative names).
         ~image_downscale (int >= 1, 1). ~compression (none|lz4|bz2, none).
         ~chunk_threshold (int, bytes, 262144). ~flush_period (float, s, 0.5).
-        ~min_free_space_mb (float, MB, 500). ~queue_size (int, 2000), ~image_queue_size (int, 100).
+        ~min_free_space_mb (float, MB, 500; a running recording is stopped cleanly when the free
+            space falls below a quarter of it). ~queue_size (int, 2000), ~image_queue_size (int, 100).
         ~status_rate (float, Hz, 2). ~record_tf (bool, false).
         ~task, ~operator (str). ~config (any: stored in the metadata as is).
     """
@@ -326,9 +328,29 @@ class DemoRecorderNode:
         next_status = time.monotonic()
         while not rospy.is_shutdown():
             time.sleep(min(self.flush_period, self.status_period) / 2)
+            disk_low = ""
             with self.lock:
                 if self.bag is not None and time.monotonic() - self.last_flush >= self.flush_period:
-                    self._flush_locked()
+                    try:
+                        self._flush_locked()
+                    except OSError as err:
+                        disk_low = f"cannot write the bag: {err}"
+                    free = free_bytes(self.logic.output_dir)
+                    if free < self.logic.min_free_bytes // 4:
+                        disk_low = f"disk nearly full ({free / 1e6:.0f} MB free)"
+            if disk_low:
+                # Stop cleanly while there is room for the index, rather than lose the bag.
+                rospy.logerr("recorder: %s: stopping the recording", disk_low)
+                try:
+                    self._stop("disk")
+                except OSError as err:
+                    rospy.logerr(
+                        "recorder: could not close the bag (%s); the export recovers it", err
+                    )
+                    with self.lock:
+                        self.bag, self.file = None, None
+                        self.logic.end()
+                self.logic.last_error = disk_low
             if time.monotonic() >= next_status:
                 next_status = time.monotonic() + self.status_period
                 try:
