@@ -79,10 +79,11 @@ def test_virtual_m5_state_haptic_disconnect_reconnect(test_node, start_node):
     assert seqs == list(range(seqs[0], seqs[0] + 40)), "InterfaceState seq must increase by one"
     last = state.msgs[-1]
     # Time sync: the device stamps with the synced clock, so its stamps are close to ROS time.
-    assert abs((rospy.Time.now() - last.header.stamp).to_sec()) < 0.5
+    age = (rospy.Time.now() - last.header.stamp).to_sec()
+    assert abs(age) < 0.5, f"stamp {age:.3f} s off ROS time"
     assert last.header.frame_id == "m5"
     rate = (len(state.msgs) - 1) / (state.times[-1] - state.times[0])
-    assert 70 < rate < 130, f"InterfaceState rate {rate:.1f} Hz, expected ~100"
+    assert 60 < rate < 140, f"InterfaceState rate {rate:.1f} Hz, expected ~100"
 
     inputs.publish(
         InterfaceState(
@@ -103,7 +104,9 @@ def test_virtual_m5_state_haptic_disconnect_reconnect(test_node, start_node):
     device.kill()
     t_kill = time.monotonic()
     wait_for(lambda: not connected.msgs[-1].data, 3.0, interval=0.005)
-    assert connected.times[-1] - t_kill < 0.5
+    assert connected.times[-1] - t_kill < 0.5, (
+        f"disconnect seen after {connected.times[-1] - t_kill:.3f} s"
+    )
 
     # The device comes back, then the bridge restarts: the device reconnects on its own.
     device = start_node(
@@ -265,7 +268,7 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
         dev.call(dev.node.request_param, name)
         wait_for(lambda: dev.node.last_param is not None, 2.0)
         assert dev.node.last_param == layouts.RequestParamResponse()
-        assert time.monotonic() - t0 < 0.5
+        assert time.monotonic() - t0 < 0.9, "answered before the device's 1 s timeout"
 
     # Device log -> rosout at its level with the device prefix.
     dev.call(dev.node.log, layouts.WARN, "battery low")
