@@ -41,7 +41,7 @@ def fill_pose(msg: Any, pose: Pose) -> None:
 class TeleopNode:
     """Clutch, scaling, alignment, FSR stiffness, safety and haptics (teleimpedance.teleop).
 
-    A command is published on every interface pose and every interface state message (lowest
+    A command is published on every interface pose and every changed interface state (lowest
     latency), and at ``~watchdog_rate`` when neither arrives (so holds keep being commanded).
 
     Subscribed topics:
@@ -91,6 +91,7 @@ class TeleopNode:
         self.last_haptic = 0.0
         self.last_status = 0.0
         self.last_out: TeleopOutput | None = None
+        self.last_state: InterfaceInput | None = None
 
         self.pub_cmd = rospy.Publisher("teleop/command", ImpedanceCommand, queue_size=10)
         self.pub_grip = rospy.Publisher("teleop/gripper", GripperCommand, queue_size=2, latch=True)
@@ -137,7 +138,11 @@ class TeleopNode:
         with self.lock:
             t = rospy.get_time()
             self.core.on_interface_state(t, state)
-            self.step(t)
+            # A new reading (FSR, slider, buttons) is commanded at once; a repeated one only
+            # refreshes the watchdog (the device sends 100 Hz, the watchdog commands at 50 Hz).
+            if state != self.last_state:
+                self.last_state = state
+                self.step(t)
 
     def on_tracking(self, msg: TrackingStatus) -> None:
         with self.lock:
