@@ -191,6 +191,37 @@ def test_bag_written_by_debian_rosbag(tmp_path):
     assert any("robot/wrench" in w for w in demo.warnings)
 
 
+def test_a_camera_that_died_early_does_not_cut_the_demo_short(tmp_path):
+    streams = [s for s in small_streams() if "camera" not in s.topic]
+    streams.append(
+        synth.SynthStream("/robot/wrist_camera/image_raw", "sensor_msgs/msg/Image", 33_333_333, 0)
+    )
+    bag = tmp_path / "cam.bag"
+    stamps = write(bag, 3.0, streams)
+    stamps["/robot/wrist_camera/image_raw"] = stamps["/robot/wrist_camera/image_raw"][:30]  # 1 s
+    data = bag.read_bytes()
+    # rewrite the bag without the camera's messages after 1 s
+    bag.unlink()
+    from rosbags.rosbag1 import Reader, Writer
+
+    cut = tmp_path / "cam_src.bag"
+    cut.write_bytes(data)
+    with Reader(cut) as r, Writer(bag) as w:
+        conns = {
+            c.id: w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest)
+            for c in r.connections
+        }
+        for c, t, raw in r.messages():
+            if "camera" in c.topic and t > stamps["/robot/wrist_camera/image_raw"][-1]:
+                continue
+            w.write(conns[c.id], t, raw)
+    demo = convert(bag)
+    assert demo.arrays["time"][-1] > 2.5e9 + synth.T0_NS  # the whole 3 s, not the camera's 1 s
+    assert any("wrist_camera/image_raw covers only 1.0 s" in w for w in demo.warnings)
+    imgs = demo.arrays["obs/images/wrist"]
+    np.testing.assert_array_equal(imgs[-1], synth.image(29, 8, 6))  # its last frame held
+
+
 def test_missing_required_topic_is_a_clear_error(tmp_path):
     bag = tmp_path / "nocmd.bag"
     streams = [s for s in small_streams() if s.topic != "/teleop/command"]

@@ -13,7 +13,9 @@ Grid: ``t_k = t_start + round(k * 1e9 / rate)`` ns for ``k = 0 .. N-1``, where `
 latest first stamp of the continuous streams that are present (joint states, end-effector pose,
 command, and wrench, cameras, objects when recorded) and the last sample is at or before the
 earliest last stamp of those streams. So every sample has data from every continuous stream and
-nothing is extrapolated past the end. Zero-order hold without future leakage: sample ``k`` of a
+nothing is extrapolated past the end. An optional stream that misses more than 1 s at either end
+of the required streams' span (a camera that died) does not bound the grid: it is sampled the
+same way (zeros before its first message, its last message after its end) with a warning. Zero-order hold without future leakage: sample ``k`` of a
 stream is the message with the largest stamp ``<= t_k`` (of equal stamps, the last received).
 Sparse streams (gripper command, task status, interface state) that have not sent anything yet
 at ``t_k`` take documented defaults (gripper open, task not successful, zeros).
@@ -43,6 +45,7 @@ DEFAULT_RATE_HZ = 30.0
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 METADATA_TOPIC = "demo/metadata"
+PARTIAL_STREAM_NS = 1_000_000_000  # an optional stream missing more than this at either end
 
 
 class ConvertError(Exception):
@@ -455,9 +458,31 @@ def _convert_open(
         if e is None:
             raise ConvertError(f"{bag}: no messages on {conn.topic}")
         edges[role] = e
-    cont = [r for r in chosen if STREAMS[r].continuous]
-    t_start = max(stamp_of[r](*edges[r][0]) for r in cont)
-    t_end = min(stamp_of[r](*edges[r][1]) for r in cont)
+    span = {r: (stamp_of[r](*edges[r][0]), stamp_of[r](*edges[r][1])) for r in chosen}
+    required = [r for r in chosen if STREAMS[r].required]
+    r_start = max(span[r][0] for r in required)
+    r_end = min(span[r][1] for r in required)
+    bounds = list(required)
+    for r in chosen:
+        if STREAMS[r].continuous and not STREAMS[r].required:
+            # An optional stream bounds the grid only if it covers (nearly) the whole span of
+            # the required ones; one that started late or stopped early (a camera died) must
+            # not cut the demonstration short: its samples outside its span hold defaults
+            # (zeros) before its first message and its last message after the end.
+            if (
+                span[r][0] <= r_start + PARTIAL_STREAM_NS
+                and span[r][1] >= r_end - PARTIAL_STREAM_NS
+            ):
+                bounds.append(r)
+            else:
+                warnings.append(
+                    f"{bag.name}: {chosen[r].topic} covers only "
+                    f"{max(0, min(span[r][1], r_end) - max(span[r][0], r_start)) / 1e9:.1f} s of "
+                    f"the {max(0, r_end - r_start) / 1e9:.1f} s of the demonstration; its other "
+                    "samples are zeros (before) or its last message (after)"
+                )
+    t_start = max(span[r][0] for r in bounds)
+    t_end = min(span[r][1] for r in bounds)
     grid = _grid(t_start, t_end, rate_hz, bag.name)
 
     ex = _extractors(bag.name)
