@@ -196,6 +196,21 @@ def test_stiffness_is_real_translation_and_rotation(sim):
             sim.apply_external_wrench([0, 0, 0])
 
 
+def test_wrench_estimate_is_in_the_base_frame_with_a_tilted_hand(sim):
+    p0, q0 = sim.ee_pose()
+    tilted = (Rotation.from_euler("xz", [0.5, 0.4]) * Rotation.from_quat(q0)).as_quat()
+    k = [1000.0] * 3 + [60.0] * 3
+    move(sim, p0 + [0.05, 0.0, -0.05], tilted, k, 1.5)
+    hold(sim, p0 + [0.05, 0.0, -0.05], tilted, k, 0.5)
+    assert np.linalg.norm(sim.wrench) < 0.2  # own weight (9.9 N) removed in any orientation
+    force, torque = np.array([2.0, -4.0, 3.0]), np.array([0.3, -0.2, 0.4])
+    sim.apply_external_wrench(force, torque)
+    hold(sim, p0 + [0.05, 0.0, -0.05], tilted, k, 0.8)
+    # (a bias of ~1 % of the hand weight remains when tilted: pybullet's sensor reading)
+    assert np.allclose(sim.wrench[:3], force, atol=0.2)
+    assert np.allclose(sim.wrench[3:], torque, atol=0.05)
+
+
 def test_gains_are_clamped(sim):
     p0, q0 = sim.ee_pose()
     assert sim.set_command(p0, q0, [1e5, -5.0, 500.0, 1e4, 30.0, 30.0], [1e4] * 6)
