@@ -11,6 +11,7 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.sim import scene
 from teleimpedance.sim.cameras import (
     CameraConfigError,
     CameraIntrinsics,
@@ -161,7 +162,7 @@ def test_mirrored_object_pose_shows_in_the_static_camera(mirror):
     image = mirror.render(static)
     p_w, r_w = mirror.camera_pose_world(static)
     u, v = np.round(static.intrinsics.project(r_w.inv().apply(target - p_w))[0]).astype(int)
-    peg_rgb = np.array([0.85, 0.45, 0.1]) * 255
+    peg_rgb = np.array(scene.load_config()["scene"]["peg"]["rgba"][:3]) * 255
     assert np.abs(image.rgb[v, u].astype(float) - peg_rgb).max() < 90, image.rgb[v, u]
     expected_depth = r_w.inv().apply(target - p_w)[2]
     # The peg's front face is nearer than its centre by at most half its diagonal.
