@@ -126,3 +126,59 @@ def test_node_publishes_and_follows_commands(test_node, start_node):
             sub.unregister()
         cmd_pub.unregister()
         grip_pub.unregister()
+
+
+def test_launch_file_starts_robot_state_publisher_tf(roscore, test_node):
+    """launch/sim_robot.launch: sim_robot + robot_state_publisher give TF panda_link0 -> panda_hand."""
+    import os
+    import signal
+    import subprocess
+
+    import rospy
+    import tf2_ros
+    from geometry_msgs.msg import PoseStamped
+    from rosharness import LOG_DIR, ROOT
+
+    launch = ROOT / "src" / "teleimpedance" / "launch" / "sim_robot.launch"
+    log = open(LOG_DIR / "sim_robot_launch.log", "wb")
+    # use_sim_time stays false: the test session's master is shared with other tests.
+    proc = subprocess.Popen(
+        ["roslaunch", str(launch), "cameras:=false", "real_time:=true", "use_sim_time:=false"],
+        env=roscore.env(),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    buffer = tf2_ros.Buffer()
+    listener = tf2_ros.TransformListener(buffer)
+    poses: list[PoseStamped] = []
+    sub = rospy.Subscriber("/robot/ee_pose", PoseStamped, poses.append)
+    try:
+
+        def lookup():
+            assert proc.poll() is None, (LOG_DIR / "sim_robot_launch.log").read_text()[-3000:]
+            try:
+                return buffer.lookup_transform("panda_link0", "panda_hand", rospy.Time(0))
+            except tf2_ros.TransformException:
+                return None
+
+        tf = wait_for(lookup, 60, interval=0.1)
+        assert poses
+        ee = poses[-1].pose.position
+        t = tf.transform.translation
+        assert abs(t.x - ee.x) < 0.005 and abs(t.y - ee.y) < 0.005 and abs(t.z - ee.z) < 0.005
+        peg = wait_for(
+            lambda: lookup() and buffer.can_transform("panda_link0", "peg", rospy.Time(0)), 10
+        )
+        assert peg
+    finally:
+        sub.unregister()
+        del listener
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        log.close()
