@@ -151,7 +151,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         arrays = load_demo(args.input, args.demo)
-    except (ConvertError, OSError, KeyError) as err:
+    except ConvertError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    except (OSError, KeyError) as err:
         print(f"error: {args.input}: {err}", file=sys.stderr)
         return 1
     missing = [
