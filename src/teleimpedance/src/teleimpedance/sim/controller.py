@@ -141,7 +141,7 @@ class CartesianImpedanceController:
         self._d_target: np.ndarray | None = None
         self._lambda_sqrt = np.eye(6)
         self._ns_proj = np.eye(7)
-        self._steps = 0
+        self.steps = 0  # control steps since reset (the caller refreshes M every N)
         self.last_unclamped = np.zeros(7)
         self.saturated = np.zeros(7, dtype=bool)
 
@@ -168,7 +168,7 @@ class CartesianImpedanceController:
         self.stiffness = self.cfg.default_stiffness.copy()
         self.damping = self.cfg.default_damping.copy()
         self._gains_settled = False
-        self._steps = 0
+        self.steps = 0
 
     def clamp_gains(
         self, stiffness: np.ndarray, damping: np.ndarray

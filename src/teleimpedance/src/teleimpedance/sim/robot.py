@@ -245,7 +245,7 @@ class SimRobot:
         self.command_time: float | None = None
         self.holding = True
         self.hold_reason = "no command yet"
-        self._logged_episode = True  # the initial hold is expected: not an event
+        self._logged_episode = False  # the initial hold is no event; a first bad command is
         self.events: list[str] = []
         self.tau = np.zeros(7)
         self.ext_wrench_applied = np.zeros(6)
@@ -257,7 +257,6 @@ class SimRobot:
             if self.cfg.wrench_filter_time_constant <= 0
             else self.dt / (self.cfg.wrench_filter_time_constant + self.dt)
         )
-        self.max_saturation_steps = 0
         self.saturated_steps = 0
         self.gripper_closed = False
         self.gripper_width = self.cfg.scene.finger_width
@@ -450,9 +449,9 @@ class SimRobot:
                 b.calculateInverseDynamics(h.robot, self.q9, self.dq9, self._zeros9)[:7]
             )
             mass = None
-            if self.ctrl._steps % every == 0:
+            if self.ctrl.steps % every == 0:
                 mass = np.asarray(b.calculateMassMatrix(h.robot, self.q9))[:7, :7]
-            self.ctrl._steps += 1
+            self.ctrl.steps += 1
             if self.ctrl.tau_prev is None:
                 self.ctrl.tau_prev = tau_gc.copy()
             tau = self.ctrl.compute(
