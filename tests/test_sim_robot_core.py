@@ -281,8 +281,11 @@ def test_nan_and_out_of_workspace_commands_are_rejected(config):
 # ----------------------------------------------------------------------------- peg in hole
 
 
-def test_peg_is_carried_and_drops_into_the_aligned_hole(config):
-    sim = SimRobot(config, seed=3, on_event=lambda msg: None)
+@pytest.mark.parametrize("mass", [0.3, 0.5])
+def test_peg_is_carried_and_drops_into_the_aligned_hole(config, mass):
+    cfg = scene.load_config()
+    cfg["scene"]["peg"]["mass"] = mass
+    sim = SimRobot(cfg, seed=3, on_event=lambda msg: None)
     try:
         sc = sim.cfg.scene
         (peg, _), (hole, _) = sim.object_poses()
