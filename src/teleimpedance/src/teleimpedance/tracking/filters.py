@@ -1,7 +1,9 @@
 """Temporal filters for a 6-DoF pose: a constant-velocity Kalman filter and the One Euro filter.
 
 Both filter the position in R^3 and the orientation on SO(3) (through rotation-vector increments
-relative to the current estimate, so there is no quaternion arithmetic and no wrap-around). Time is
+relative to the current estimate, so there is no quaternion arithmetic and no wrap-around). The
+Kalman filter, on the per-frame path of the tracker, uses OpenCV's Rodrigues for the rotation
+vector <-> matrix maps (several times cheaper than building scipy ``Rotation`` objects). Time is
 an argument [s]; a time step <= 0 is treated as a repeated measurement.
 """
 
@@ -11,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -89,17 +92,17 @@ class KalmanPoseFilter:
         self._t: float | None = None
         self._p = np.zeros(3)
         self._v = np.zeros(3)
-        self._R = Rotation.identity()
+        self._R = np.eye(3)
         self._w = np.zeros(3)
         self._pos.reset()
         self._rot.reset()
 
     def update(self, T: np.ndarray, t: float) -> np.ndarray:
         p_meas = T[:3, 3]
-        R_meas = Rotation.from_matrix(T[:3, :3])
+        R_meas = np.ascontiguousarray(T[:3, :3], dtype=np.float64)
         if self._t is None:
-            self._t, self._p, self._R = t, p_meas.copy(), R_meas
-            return make_T(self._R, self._p)
+            self._t, self._p, self._R = t, p_meas.copy(), R_meas.copy()
+            return _pose(self._R, self._p)
         dt = max(t - self._t, 1e-4)
         self._t = max(t, self._t)
         # Position.
@@ -109,12 +112,29 @@ class KalmanPoseFilter:
         self._p = p_pred + k0 * innov
         self._v = self._v + k1 * innov
         # Orientation: angular velocity in the world frame, innovation as a rotation vector.
-        R_pred = Rotation.from_rotvec(self._w * dt) * self._R
+        R_pred = _exp(self._w * dt) @ self._R
         k0, k1 = self._rot.step(dt)
-        innov_r = (R_meas * R_pred.inv()).as_rotvec()
-        self._R = Rotation.from_rotvec(k0 * innov_r) * R_pred
+        innov_r = _log(R_meas @ R_pred.T)
+        self._R = _exp(k0 * innov_r) @ R_pred
         self._w = self._w + k1 * innov_r
-        return make_T(self._R, self._p)
+        return _pose(self._R, self._p)
+
+
+def _exp(rotvec: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector [rad] (OpenCV's Rodrigues: cheap per frame)."""
+    return cv2.Rodrigues(np.asarray(rotvec, dtype=np.float64).reshape(3, 1))[0]
+
+
+def _log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector [rad] of a rotation matrix (OpenCV's Rodrigues)."""
+    return cv2.Rodrigues(np.ascontiguousarray(R, dtype=np.float64))[0].ravel()
+
+
+def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
 
 
 @dataclass(frozen=True)
