@@ -1,7 +1,7 @@
 """Benchmark: how fast the sim_robot node runs (real_time false) for several publish rates.
 
 Starts its own roscore on a free port, then the node once per setting of (``~publish_rate``,
-``~objects_rate``, ``~clock_period``), and measures the sim time advanced per wall second from ``/clock`` (the node's
+``~objects_rate``, ``~clock_period``, ``~publisher_queue_size``), and measures the sim time advanced per wall second from ``/clock`` (the node's
 real-time factor with publishing), plus the received ``joint_states`` rate in wall time. The first
 row publishes nothing but a slow clock: the baseline for the cost of publishing.
 
@@ -20,13 +20,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from rosharness import NodeProcess, RosCore, wait_for
 
-SETTINGS = [  # (publish_rate Hz, objects_rate Hz, clock_period s)
-    (1.0, 1.0, 0.1),
-    (100.0, 50.0, 0.002),
-    (200.0, 50.0, 0.002),
-    (200.0, 50.0, 0.001),
-    (200.0, 200.0, 0.002),
-    (1000.0, 50.0, 0.001),
+SETTINGS = [  # (publish_rate Hz, objects_rate Hz, clock_period s, publisher_queue_size)
+    (1.0, 1.0, 0.1, 0),
+    (100.0, 50.0, 0.002, 0),
+    (100.0, 50.0, 0.002, 10),
+    (200.0, 50.0, 0.002, 0),
+    (200.0, 50.0, 0.002, 10),
+    (200.0, 50.0, 0.001, 0),
+    (1000.0, 50.0, 0.001, 0),
 ]
 
 
@@ -59,7 +60,7 @@ def main() -> None:
     rospy.Subscriber("/joint_states", JointState, on_joints, queue_size=100)
     rows = []
     try:
-        for rate, objects_rate, clock_period in SETTINGS:
+        for rate, objects_rate, clock_period, queue in SETTINGS:
             node = NodeProcess(
                 core,
                 "sim_robot",
@@ -69,6 +70,7 @@ def main() -> None:
                     "publish_rate": rate,
                     "objects_rate": objects_rate,
                     "clock_period": clock_period,
+                    "publisher_queue_size": queue,
                 },
             )
             try:
@@ -81,7 +83,9 @@ def main() -> None:
                 with lock:
                     c1, j1 = state["clock"], state["joints"]
                 wall = time.monotonic() - t0
-                rows.append((rate, objects_rate, clock_period, (c1 - c0) / wall, (j1 - j0) / wall))
+                rows.append(
+                    (rate, objects_rate, clock_period, queue, (c1 - c0) / wall, (j1 - j0) / wall)
+                )
             finally:
                 node.stop()
                 with lock:
@@ -89,13 +93,13 @@ def main() -> None:
     finally:
         rospy.signal_shutdown("done")
         core.stop()
-    base = rows[0][3]
+    base = rows[0][4]
     print(
-        "publish_rate  objects_rate  clock_period  real-time factor  vs ~no publishing  joint_states"
+        "publish_rate  objects_rate  clock_period  queue  real-time factor  vs ~no publishing  joint_states"
     )
-    for rate, orate, period, rtf, js in rows:
+    for rate, orate, period, queue, rtf, js in rows:
         print(
-            f"{rate:9.0f} Hz  {orate:9.0f} Hz  {period * 1e3:9.1f} ms  {rtf:14.2f}x"
+            f"{rate:9.0f} Hz  {orate:9.0f} Hz  {period * 1e3:9.1f} ms  {queue:5d}  {rtf:14.2f}x"
             f"  {rtf / base:15.2f}  {js:8.0f}/s wall"
         )
 

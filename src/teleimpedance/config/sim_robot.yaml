@@ -9,6 +9,7 @@ publish_rate: 200.0       # joint_states, robot/ee_pose, robot/wrench [Hz, sim t
 objects_rate: 50.0        # sim/objects, sim/task and the peg/hole TF [Hz, sim time]
 clock_period: 0.002       # /clock is published every this much sim time [s] (>= time_step)
 robot_description_param: robot_description  # where the URDF (file:// mesh paths) is stored [param name]
+publisher_queue_size: 0   # rospy queue_size of the publishers; 0 = synchronous (no writer threads) [msgs]
 
 physics:
   time_step: 0.001        # physics and control period [s] (1 kHz)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import threading
 import time
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -30,6 +31,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "robot_description_param": "robot_description",
     "base_frame": "panda_link0",
     "publish_object_tf": True,
+    "publisher_queue_size": 0,
 }
 
 
@@ -84,7 +86,8 @@ class SimRobotNode:
         ~publish_rate (float, Hz, 200), ~objects_rate (float, Hz, 50),
         ~clock_period (float, s, 0.002),
         ~robot_description_param (str, robot_description), ~base_frame (str, panda_link0),
-        ~publish_object_tf (bool, true), ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
+        ~publish_object_tf (bool, true), ~publisher_queue_size (int, 0 = synchronous publishing),
+        ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
         ~safety/*, ~wrench/*.
     """
 
@@ -101,6 +104,7 @@ class SimRobotNode:
             rate = float(node["publish_rate"])
             objects_rate = float(node["objects_rate"])
             self.clock_period = float(node["clock_period"])
+            self.queue_size = int(node["publisher_queue_size"])
         except (SimConfigError, TypeError, ValueError) as err:
             rospy.logfatal(f"sim_robot: bad parameter: {err}")
             raise
@@ -125,12 +129,18 @@ class SimRobotNode:
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
 
-        self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=10)
-        self.pub_joints = rospy.Publisher("joint_states", JointState, queue_size=10)
-        self.pub_pose = rospy.Publisher("robot/ee_pose", PoseStamped, queue_size=10)
-        self.pub_wrench = rospy.Publisher("robot/wrench", WrenchStamped, queue_size=10)
-        self.pub_objects = rospy.Publisher("sim/objects", PoseArray, queue_size=10)
-        self.pub_task = rospy.Publisher("sim/task", TaskStatus, queue_size=10)
+        # ~publisher_queue_size 0: synchronous publishers (queue_size None), the message is
+        # written in this thread. With a queue, rospy hands every message to a writer thread per
+        # subscriber, which then competes with the 1 kHz loop for the GIL (bench/sim_robot_node.py).
+        qs = self.queue_size if self.queue_size > 0 else None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # rospy warns about queue_size=None
+            self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=qs)
+            self.pub_joints = rospy.Publisher("joint_states", JointState, queue_size=qs)
+            self.pub_pose = rospy.Publisher("robot/ee_pose", PoseStamped, queue_size=qs)
+            self.pub_wrench = rospy.Publisher("robot/wrench", WrenchStamped, queue_size=qs)
+            self.pub_objects = rospy.Publisher("sim/objects", PoseArray, queue_size=qs)
+            self.pub_task = rospy.Publisher("sim/task", TaskStatus, queue_size=qs)
         self.tf = tf2_ros.TransformBroadcaster() if self.publish_object_tf else None
         rospy.Subscriber("teleop/command", ImpedanceCommand, self._on_command, queue_size=1)
         rospy.Subscriber("teleop/gripper", GripperCommand, self._on_gripper, queue_size=10)
