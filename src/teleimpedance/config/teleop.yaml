@@ -33,8 +33,8 @@ workspace_max: [0.8, 0.5, 0.8]    # [m] upper corner
 max_speed: 0.5                 # [m/s] maximum speed of the desired position
 max_angular_speed: 2.0         # [rad/s] maximum angular speed of the desired orientation
 
-pose_timeout: 0.2              # [s] hold when interface/pose is older
-state_timeout: 0.3             # [s] hold when interface/state is older
+pose_timeout: 0.3              # [s] hold when interface/pose is older
+state_timeout: 0.4             # [s] hold when interface/state is older
 robot_timeout: 1.0             # [s] max age of robot/ee_pose used to start holding
 require_connected: true        # hold unless interface/connected said true
 fault_hold_max_offset: 0.03    # [m] a fault hold stops at p_ee - F_ext/k; this bounds F_ext/k per axis

@@ -96,8 +96,8 @@ class TeleopConfig:
     workspace_max: tuple[float, float, float] = (0.8, 0.5, 0.8)
     max_speed: float = 0.5
     max_angular_speed: float = 2.0
-    pose_timeout: float = 0.25
-    state_timeout: float = 0.3
+    pose_timeout: float = 0.3
+    state_timeout: float = 0.4
     robot_timeout: float = 1.0
     require_connected: bool = True
     fault_hold_max_offset: float = 0.03
