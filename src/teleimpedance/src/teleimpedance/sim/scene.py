@@ -13,6 +13,7 @@ cameras) load exactly the same scene. Conventions:
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -36,8 +37,24 @@ class SceneConfigError(ValueError):
 
 
 def default_config_path() -> Path:
-    """``config/sim_robot.yaml`` of the teleimpedance package (source tree)."""
-    return Path(__file__).resolve().parents[3] / "config" / "sim_robot.yaml"
+    """``config/sim_robot.yaml`` of the teleimpedance package.
+
+    The source tree's file when it exists, else the installed one found through
+    ``CMAKE_PREFIX_PATH`` (``share/teleimpedance/config``) or ``ROS_PACKAGE_PATH``.
+    """
+    source = Path(__file__).resolve().parents[3] / "config" / "sim_robot.yaml"
+    if source.is_file():
+        return source
+    candidates = [
+        Path(p) / "share" / "teleimpedance" / "config" / "sim_robot.yaml"
+        for p in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep)
+        if p
+    ] + [
+        Path(p) / "teleimpedance" / "config" / "sim_robot.yaml"
+        for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)
+        if p
+    ]
+    return next((c for c in candidates if c.is_file()), source)
 
 
 def load_config(path: str | Path | None = None) -> dict[str, Any]:
@@ -256,7 +273,7 @@ def robot_urdf_file(cfg: SceneConfig | None = None, simplified: bool = False) ->
     path = out_dir / name
     text = robot_urdf_text(cfg, simplified).replace("file://", "")
     if not path.exists() or path.read_text(encoding="utf-8") != text:
-        tmp = path.with_suffix(f".{np.random.randint(1 << 30)}.tmp")
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text, encoding="utf-8")
         tmp.replace(path)
     return path
