@@ -32,7 +32,7 @@ max_retries: 4              # [1] re-alignments before giving up
 position_tolerance: 0.006   # [m] settled at a target
 align_tolerance: 0.0008     # [m] peg axis to hole axis before descending into the hole
 correction_gain: 1.5        # [1/s] integral gain of the error the expert sees
-correction_limit: 0.04      # [m] bound of that correction per axis
+correction_limit: 0.15      # [m] bound of that correction per axis
 yaw_correction_limit: 0.1   # [rad] bound of the peg-yaw correction while aligning
 settle_time: 0.4            # [s] minimum dwell at each target
 stage_timeout: 10.0         # [s] a step gives up and the script moves on

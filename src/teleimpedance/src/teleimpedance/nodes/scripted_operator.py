@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import fields
 
 import rospy
@@ -24,6 +25,8 @@ class ScriptedOperatorNode:
         sim/objects (geometry_msgs/PoseArray): [peg centre, hole rim frame] in panda_link0.
         sim/task (teleimpedance_msgs/TaskStatus): insertion depth, peg grasped.
         robot/ee_pose (geometry_msgs/PoseStamped): panda_hand in panda_link0.
+        teleop/status (std_msgs/String, JSON): the HOLD badge of the operator's screen; after a
+            hold the expert re-anchors its model of the clutch where the robot stopped.
 
     Published topics:
         operator/hand_pose (geometry_msgs/PoseStamped): interface frame in ``~frame_id``.
@@ -63,6 +66,7 @@ class ScriptedOperatorNode:
         self.exit_when_done = bool(node["exit_when_done"])
         self.operator = ScriptedOperator(self.config)
         self.ee = self.peg = self.hole = self.task = None
+        self.holding: bool | None = None
         self.last_phase = ""
         self.logged = 0
         self.pub_hand = rospy.Publisher("operator/hand_pose", PoseStamped, queue_size=2)
@@ -72,6 +76,7 @@ class ScriptedOperatorNode:
         rospy.Subscriber("sim/objects", PoseArray, self.on_objects, queue_size=1)
         rospy.Subscriber("sim/task", TaskStatus, self.on_task, queue_size=1)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_ee, queue_size=1)
+        rospy.Subscriber("teleop/status", String, self.on_status, queue_size=5)
         self.timer = rospy.Timer(rospy.Duration(1.0 / float(node["rate"])), self.on_timer)
 
     def on_objects(self, msg: PoseArray) -> None:
@@ -91,6 +96,12 @@ class ScriptedOperatorNode:
             bool(msg.success),
         )
 
+    def on_status(self, msg: String) -> None:
+        try:
+            self.holding = bool(json.loads(msg.data).get("holding"))
+        except (ValueError, AttributeError):
+            pass
+
     def on_ee(self, msg: PoseStamped) -> None:
         try:
             self.ee = pose_from_msg(msg.pose)
@@ -99,7 +110,8 @@ class ScriptedOperatorNode:
 
     def on_timer(self, _event: object) -> None:
         now = rospy.Time.now()
-        act = self.operator.step(Observation(now.to_sec(), self.ee, self.peg, self.hole, self.task))
+        obs = Observation(now.to_sec(), self.ee, self.peg, self.hole, self.task, self.holding)
+        act = self.operator.step(obs)
         hand = PoseStamped()
         hand.header.stamp = now
         hand.header.frame_id = self.frame_id

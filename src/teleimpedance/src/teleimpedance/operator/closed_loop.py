@@ -54,6 +54,8 @@ def run_closed_loop(
     noise: float = 0.0,
     delay_steps: int = 1,
     timeout: float = 90.0,
+    dropout_period: float = 0.0,
+    dropout_length: float = 0.4,
 ) -> LoopResult:
     """Run one demonstration.
 
@@ -67,6 +69,9 @@ def run_closed_loop(
         noise: std of the hand position noise added as tracking error [m].
         delay_steps: hand poses reach the teleop core this many expert steps late [1].
         timeout: give up after this much sim time [s].
+        dropout_period: every this many seconds the hand poses stop for ``dropout_length``
+            (a starved tracker: teleop holds and re-clutches); 0 = never [s].
+        dropout_length: length of each dropout [s].
     """
     from teleimpedance.sim.robot import SimRobot
 
@@ -89,6 +94,7 @@ def run_closed_loop(
     stiff: list[np.ndarray] = []
     forces: list[float] = []
     act = None
+    holding: bool | None = None
     i = 0
     try:
         while sim.time < timeout:
@@ -104,13 +110,17 @@ def run_closed_loop(
                     Pose.from_arrays(pp, pq),
                     Pose.from_arrays(hp, hq),
                     TaskInfo(ts.insertion_depth, ts.lateral_error, ts.peg_grasped, ts.success),
+                    holding,
                 )
                 act = op.step(obs)
                 pending.append(
                     Pose(act.hand.position + rng.normal(0.0, noise, 3), act.hand.rotation)
                 )
+                dropped = dropout_period > 0 and (t % dropout_period) < dropout_length
                 if len(pending) > delay_steps:
-                    teleop.on_interface_pose(t, pending.popleft())
+                    hand = pending.popleft()
+                    if not dropped:
+                        teleop.on_interface_pose(t, hand)
                 teleop.on_interface_state(
                     t,
                     InterfaceInput(
@@ -126,6 +136,7 @@ def run_closed_loop(
             teleop.on_wrench(t, sim.wrench[:3])
             out = teleop.step(t)
             if out is not None:
+                holding = out.holding
                 sim.set_command(out.pose.position, out.pose.quat(), out.stiffness, out.damping)
                 if out.gripper is not None:
                     g = out.gripper

@@ -55,6 +55,7 @@ class Observation:
     peg: Pose | None = None
     hole: Pose | None = None
     task: TaskInfo | None = None
+    teleop_holding: bool | None = None  # the HOLD badge on the operator's screen (teleop/status)
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,7 @@ class OperatorConfig:
     position_tolerance: float = 0.006
     align_tolerance: float = 0.0008
     correction_gain: float = 1.5
-    correction_limit: float = 0.04
+    correction_limit: float = 0.15
     yaw_correction_limit: float = 0.1
     settle_time: float = 0.4
     stage_timeout: float = 10.0
@@ -268,6 +269,10 @@ class ScriptedOperator:
         self._grasp_yaw: float | None = None
         self._done = False
         self._retries = 0
+        self._last_hand: Pose | None = None
+        self._seen_engaged = False
+        self._was_holding = False
+        self._holding_now = False
         self.log: list[str] = []
 
     # ---------------------------------------------------------------- geometry
@@ -426,6 +431,25 @@ class ScriptedOperator:
 
     def step(self, obs: Observation) -> OperatorAction:
         """Advance the script to time ``obs.t`` and return what the expert does now."""
+        holding = bool(obs.teleop_holding)
+        if obs.teleop_holding is not None and self._clutch is not None:
+            if not holding and self._was_holding and self._seen_engaged and obs.ee is not None:
+                # Teleop held (a fault) and took the clutch again where the robot stopped: like a
+                # human looking at the robot, re-anchor the mapping here and start over.
+                assert self._last_hand is not None
+                self._clutch = _Clutch(self._last_hand, obs.ee)
+                self._correction = np.zeros(3)
+                self._yaw_correction = 0.0
+                self.log.append(f"{obs.t:.2f} teleop resumed: re-anchored at the robot")
+            if not holding:
+                self._seen_engaged = True
+            self._was_holding = holding
+        self._holding_now = holding
+        act = self._step(obs)
+        self._last_hand = act.hand
+        return act
+
+    def _step(self, obs: Observation) -> OperatorAction:
         c = self.config
         if self._t0 is None:
             self._t0 = obs.t
@@ -476,7 +500,8 @@ class ScriptedOperator:
 
         # Close the loop on what the expert sees.
         assert obs.ee is not None and obs.peg is not None and obs.hole is not None
-        gain = c.correction_gain * dt
+        # No point correcting while teleop holds: the robot does not follow.
+        gain = 0.0 if self._holding_now else c.correction_gain * dt
         if stage.feedback == "ee" and arrived:
             err = self._ref_pos - obs.ee.position
             self._correction += gain * err
