@@ -440,6 +440,9 @@ class ScriptedOperator:
                 self._clutch = _Clutch(self._last_hand, obs.ee)
                 self._correction = np.zeros(3)
                 self._yaw_correction = 0.0
+                # ... and go on from where the robot is, at the expert's speed (no lunge).
+                self._ref_pos = obs.ee.position.copy()
+                self._ref_yaw = hand_yaw(obs.ee.rotation)
                 self.log.append(f"{obs.t:.2f} teleop resumed: re-anchored at the robot")
             if not holding:
                 self._seen_engaged = True
@@ -479,8 +482,9 @@ class ScriptedOperator:
 
         stage = self._stages[self._index]
         goal, goal_yaw = stage.goal(obs)
-        # Move the reference towards the goal at the expert's speed.
-        speed = c.speed * self.variation.speed * stage.speed_scale
+        # Move the reference towards the goal at the expert's speed (a human waits while the
+        # screen shows HOLD).
+        speed = 0.0 if self._holding_now else c.speed * self.variation.speed * stage.speed_scale
         delta = goal - self._ref_pos
         dist = float(np.linalg.norm(delta))
         if dist > speed * dt and dist > 0:
@@ -488,7 +492,7 @@ class ScriptedOperator:
         else:
             self._ref_pos = goal.copy()
         dyaw = wrap(goal_yaw - self._ref_yaw)
-        max_yaw = c.angular_speed * dt
+        max_yaw = 0.0 if self._holding_now else c.angular_speed * dt
         self._ref_yaw = self._ref_yaw + float(np.clip(dyaw, -max_yaw, max_yaw))
         arrived = dist <= 1e-6 and abs(dyaw) <= 1e-4
         assert obs.ee is not None
