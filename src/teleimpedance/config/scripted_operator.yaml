@@ -21,7 +21,8 @@ approach_height: 0.08       # [m] above the grasp height when arriving over the 
 grasp_height: 0.075         # [m] panda_hand origin above the peg's top face when grasping
 peg_length: 0.15            # [m]
 carry_clearance: 0.05       # [m] peg bottom above the hole's rim while carrying
-entry_clearance: 0.003      # [m] peg bottom above the rim at the end of the alignment
+align_clearance: 0.03       # [m] peg bottom above the rim while aligning at low stiffness (sag!)
+entry_clearance: 0.003      # [m] peg bottom above the rim after stiffening, before the descent
 insert_depth: 0.13          # [m] depth the expert pushes towards
 release_depth: 0.102        # [m] depth at which the gripper opens
 withdraw_height: 0.12       # [m] hand lift after the release

@@ -105,7 +105,8 @@ class OperatorConfig:
         grasp_height: panda_hand origin above the peg's top face for the grasp [m].
         peg_length: peg length along its axis [m].
         carry_clearance: peg bottom above the hole's rim while carrying [m].
-        entry_clearance: peg bottom above the rim at the end of the alignment [m].
+        entry_clearance: peg bottom above the rim before the descent into the hole [m].
+        align_clearance: peg bottom above the rim while aligning at low stiffness [m].
         insert_depth: insertion depth the expert pushes to before releasing [m].
         release_depth: insertion depth reached before the gripper opens [m].
         withdraw_height: the hand goes this much up after releasing [m].
@@ -142,6 +143,7 @@ class OperatorConfig:
     peg_length: float = 0.15
     carry_clearance: float = 0.05
     entry_clearance: float = 0.003
+    align_clearance: float = 0.03
     insert_depth: float = 0.13
     release_depth: float = 0.102
     withdraw_height: float = 0.12
@@ -336,6 +338,14 @@ class ScriptedOperator:
             z = self._hand_z_for_depth(o.hole, -c.entry_clearance)
             return np.array([xy[0], xy[1], z]), self._yaw_for(o.hole.rotation)
 
+        def above_entry(o: Observation) -> tuple[np.ndarray, float]:
+            # At low stiffness the peg's weight sags the hand by up to m g / k_min (2 cm): align
+            # higher up, so the sag cannot put the peg on the rim.
+            assert o.hole is not None
+            xy = o.hole.position[:2]
+            z = self._hand_z_for_depth(o.hole, -c.align_clearance)
+            return np.array([xy[0], xy[1], z]), self._yaw_for(o.hole.rotation)
+
         def inserted(o: Observation) -> tuple[np.ndarray, float]:
             assert o.hole is not None
             xy = o.hole.position[:2]
@@ -378,7 +388,7 @@ class ScriptedOperator:
             ),
             _Stage("lift", "carry", lift, True, (True, True), min_time=dwell),
             _Stage("carry over hole", "carry", over_hole, True, (True, True), min_time=dwell),
-            _Stage("align", "align", entry, True, (False, False), "peg", aligned, dwell, 0.4),
+            _Stage("align", "align", above_entry, True, (False, False), "peg", aligned, dwell, 0.4),
             # Stiffen (phase 4 gains) above the hole and re-align, so the change of stiffness
             # does not move the peg off the axis during the descent.
             _Stage("stiffen", "insert", entry, True, (True, False), "peg_xy", aligned, dwell, 0.4),
