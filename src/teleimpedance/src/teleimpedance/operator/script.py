@@ -388,7 +388,18 @@ class ScriptedOperator:
             ),
             _Stage("lift", "carry", lift, True, (True, True), min_time=dwell),
             _Stage("carry over hole", "carry", over_hole, True, (True, True), min_time=dwell),
-            _Stage("align", "align", above_entry, True, (False, False), "peg", aligned, dwell, 0.4),
+            # At least 0.8 s: the rate-limited stiffness reaches the low level (60 -> 10 Nm/rad).
+            _Stage(
+                "align",
+                "align",
+                above_entry,
+                True,
+                (False, False),
+                "peg",
+                aligned,
+                max(dwell, 0.8),
+                0.4,
+            ),
             # Stiffen (phase 4 gains) above the hole and re-align, so the change of stiffness
             # does not move the peg off the axis during the descent.
             _Stage("stiffen", "insert", entry, True, (True, False), "peg_xy", aligned, dwell, 0.4),
