@@ -24,7 +24,7 @@ APT_PACKAGES=(
   python3-std-msgs python3-std-srvs python3-geometry-msgs python3-sensor-msgs
   python3-visualization-msgs python3-diagnostic-msgs python3-rosgraph-msgs
   python3-tf2-ros python3-tf2-msgs ros-robot-state-publisher rviz ros-camera-calibration
-  python3-venv python3-dev cmake make g++ xvfb
+  python3-venv python3-dev python3-setuptools cmake make g++ xvfb
 )
 
 log() { printf '[catkin_ws] %s\n' "$*" >&2; }
