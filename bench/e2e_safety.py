@@ -189,6 +189,11 @@ def main() -> int:
         cmds = probe.window(probe.cmd, t_back, rospy.get_time())
         steps = np.linalg.norm(np.diff(cmds, axis=0), axis=1)
         with probe.lock:
+            times = np.array([t for t, _ in probe.cmd if t_back <= t <= rospy.get_time()])
+        n = min(len(times), len(cmds))
+        dts = np.diff(times[:n])
+        speeds = steps[: n - 1][dts > 1e-6] / dts[dts > 1e-6]
+        with probe.lock:
             t_resume = min(
                 (t for t, s in probe.status if t > t_back and not s["holding"]), default=0
             )
@@ -201,6 +206,7 @@ def main() -> int:
             "resumed": resumed,
             "jump_at_resume": jump,
             "max_command_step": float(steps.max()),
+            "max_command_speed": float(speeds.max()) if speeds.size else 0.0,
         }
 
         # 3. Cut the device while the robot moves: the bridge reports the disconnection.

@@ -38,5 +38,5 @@ def test_cutting_the_tracker_or_the_device_holds_the_robot(tmp_path):
     # The camera back: teleop resumes from the held pose without a jump (1 mm).
     assert r["resume"]["resumed"]
     assert r["resume"]["jump_at_resume"] < 0.001, r["resume"]
-    # Afterwards it follows the moving hand: steps are bounded by the speed limit (0.5 m/s).
-    assert r["resume"]["max_command_step"] < 0.005, r["resume"]
+    # Afterwards it follows the moving hand, never faster than the speed limit (0.5 m/s).
+    assert r["resume"]["max_command_speed"] <= 0.5 * 1.05, r["resume"]
