@@ -15,11 +15,6 @@ import pytest
 from rosharness import ROOT
 
 CONFIG = ROOT / "src" / "teleimpedance" / "rviz" / "teleimpedance.rviz"
-# pybullet_data ships franka_panda/meshes/collision/link6.mtl with a texture at a Windows path
-# ("D:\dev\pybullet_robots\...\colors.png"): Ogre cannot open it and logs ERRORs about that one
-# texture (the mesh still draws). It is a defect of the installed package's files, not of the
-# rviz config; every other ERROR line fails the test.
-KNOWN_THIRD_PARTY = "pybullet_robots"
 
 
 def free_display() -> int:
@@ -80,7 +75,7 @@ def test_rviz_starts_with_the_config_without_errors(roscore, tmp_path):
     text = log.read_text(errors="replace")
     assert alive, f"rviz exited early:\n{text[-3000:]}"
     assert "Loading" in text or "rviz" in text.lower(), text[-2000:]
-    errors = [
-        line for line in text.splitlines() if "ERROR" in line and KNOWN_THIRD_PARTY not in line
-    ]
+    # robot_description points at sanitised copies of the meshes whose texture paths are broken
+    # in pybullet_data (see teleimpedance.sim.scene), so no ERROR line is expected at all.
+    errors = [line for line in text.splitlines() if "ERROR" in line]
     assert not errors, "\n".join(errors)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pybullet
 import pytest
@@ -349,3 +351,20 @@ def test_misaligned_peg_pressed_at_low_stiffness_stays_below_torque_limits(confi
         assert sim.task_state().insertion_depth < 0.01  # it really sat on the rim
     finally:
         sim.close()
+
+
+def test_robot_description_has_no_broken_texture_paths():
+    """Every mesh the description names exists, and no .mtl beside it names a missing texture
+    (pybullet_data's collision link6.mtl points at a Windows path; rviz logs ERRORs for it)."""
+    import re
+
+    text = scene.robot_urdf_text()
+    meshes = [Path(m) for m in re.findall(r'filename="file://([^"]+)"', text)]
+    assert meshes
+    for mesh in meshes:
+        assert mesh.exists(), mesh
+        mtl = mesh.with_suffix(".mtl")
+        if mtl.exists():
+            for line in mtl.read_text(errors="replace").splitlines():
+                if line.startswith("map_"):
+                    assert (mtl.parent / line.split()[-1]).exists(), (mtl, line)

@@ -262,7 +262,41 @@ def robot_urdf_text(cfg: SceneConfig | None = None, simplified: bool = False) ->
     mesh_dir = urdf.parent.resolve()
     if simplified:
         text = text.replace("package://meshes/visual/", "package://meshes/collision/")
+    for mesh_ref, clean_copy in _meshes_with_broken_textures(mesh_dir).items():
+        text = text.replace(f"package://{mesh_ref}", f"file://{clean_copy}")
     return text.replace("package://", f"file://{mesh_dir}/")
+
+
+def _meshes_with_broken_textures(mesh_dir: Path) -> dict[str, Path]:
+    """Copies of the .obj meshes whose .mtl names a texture file that does not exist.
+
+    pybullet_data's ``meshes/collision/link6.mtl`` points at a Windows path; rviz (Ogre) logs an
+    ERROR for it on every start. The copies, in the temporary directory, drop those texture lines
+    (the diffuse colours stay). Returns {"meshes/collision/link6.obj": copy path, ...}.
+    """
+    out_root = Path(tempfile.gettempdir()) / "teleimpedance_urdf" / "meshes"
+    copies: dict[str, Path] = {}
+    for mtl in sorted(mesh_dir.glob("meshes/*/*.mtl")):
+        lines = mtl.read_text(encoding="utf-8", errors="replace").splitlines()
+        kept = [
+            line
+            for line in lines
+            if not (line.startswith("map_") and not (mtl.parent / line.split()[-1]).exists())
+        ]
+        obj = mtl.with_suffix(".obj")
+        if len(kept) == len(lines) or not obj.exists():
+            continue
+        target = out_root / mtl.parent.name
+        target.mkdir(parents=True, exist_ok=True)
+        for src, content in ((mtl, "\n".join(kept) + "\n"), (obj, None)):
+            dst = target / src.name
+            data = content.encode() if content is not None else src.read_bytes()
+            if not dst.exists() or dst.read_bytes() != data:
+                tmp = dst.with_suffix(f"{dst.suffix}.{os.getpid()}.tmp")
+                tmp.write_bytes(data)
+                tmp.replace(dst)
+        copies[str(obj.relative_to(mesh_dir))] = target / obj.name
+    return copies
 
 
 def robot_urdf_file(cfg: SceneConfig | None = None, simplified: bool = False) -> Path:
