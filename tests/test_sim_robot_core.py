@@ -244,7 +244,9 @@ def test_watchdog_holds_when_commands_stop(config):
         assert peak < 0.005, f"drifted {peak * 1000:.1f} mm"
         assert len(events) == 1 and "no command" in events[0]  # said once, not at 1 kHz
         assert np.allclose(sim.stiffness, k)  # the last valid stiffness is kept
-        assert float(events[0].split("t = ")[1].split()[0]) == pytest.approx(1.59, abs=0.011)
+        # The last command arrived at t = 1.49 s; the hold starts one timeout later.
+        held_at = 1.49 + sim.cfg.command_timeout
+        assert float(events[0].split("t = ")[1].split()[0]) == pytest.approx(held_at, abs=0.011)
     finally:
         sim.close()
 

@@ -74,7 +74,7 @@ gripper:
   max_speed: 0.1                  # finger speed [m/s]
 
 safety:
-  command_timeout: 0.1            # a command older than this (sim time since it arrived) -> hold [s]
+  command_timeout: 0.25           # a command older than this (sim time since it arrived) -> hold [s]
   workspace_min: [0.05, -0.7, 0.03]  # box for the commanded hand position, x y z [m]
   workspace_max: [0.9, 0.7, 1.0]
   max_target_distance: 0.3        # a commanded position farther than this from the hand -> hold [m]

@@ -90,7 +90,7 @@ class SimConfig:
     gripper_max_force: float = 70.0
     gripper_default_force: float = 30.0
     gripper_max_speed: float = 0.1
-    command_timeout: float = 0.1
+    command_timeout: float = 0.25
     workspace_min: np.ndarray = field(default_factory=lambda: np.array([0.05, -0.7, 0.03]))
     workspace_max: np.ndarray = field(default_factory=lambda: np.array([0.9, 0.7, 1.0]))
     max_target_distance: float = 0.3
@@ -125,7 +125,7 @@ class SimConfig:
             gripper_max_force=_f(grip, "max_force", gp, 70.0),
             gripper_default_force=_f(grip, "default_grasp_force", gp, 30.0),
             gripper_max_speed=_f(grip, "max_speed", gp, 0.1, 1e-3),
-            command_timeout=_f(safe, "command_timeout", sp, 0.1, 1e-4),
+            command_timeout=_f(safe, "command_timeout", sp, 0.25, 1e-4),
             workspace_min=_v3(safe, "workspace_min", sp, (0.05, -0.7, 0.03)),
             workspace_max=_v3(safe, "workspace_max", sp, (0.9, 0.7, 1.0)),
             max_target_distance=_f(safe, "max_target_distance", sp, 0.3, 1e-3),
