@@ -188,3 +188,13 @@ def test_plot_writes_the_fig4_png(demo_bag, tmp_path):
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000  # seven populated panels
     assert plot_main([str(tmp_path / "missing.npz")]) == 1
+
+
+def test_plot_draws_the_desired_orientation_on_the_current_branch():
+    """Roll -180 deg and +180 deg are one attitude: the desired curve must not sit 360 deg away."""
+    from teleimpedance.export.plot import _on_branch_of
+
+    current = np.array([[179.0, 0.0, 10.0], [-179.5, 1.0, 370.0]])
+    desired = np.array([[-179.0, 0.0, 10.0], [179.0, 1.0, 11.0]])
+    shifted = _on_branch_of(current, desired)
+    np.testing.assert_allclose(shifted, [[181.0, 0.0, 10.0], [-181.0, 1.0, 371.0]])

@@ -78,6 +78,15 @@ def _euler_deg(quat: np.ndarray) -> np.ndarray:
     return out
 
 
+def _on_branch_of(reference_deg: np.ndarray, angles_deg: np.ndarray) -> np.ndarray:
+    """``angles_deg`` shifted by whole turns to lie within 180 deg of ``reference_deg``.
+
+    Two unwrapped series of the same orientation can start on different branches (roll -180
+    and +180 are the same attitude); this draws the desired pose on the current pose's branch.
+    """
+    return reference_deg + (angles_deg - reference_deg + 180.0) % 360.0 - 180.0
+
+
 def figure(a: dict[str, np.ndarray], title: str = "") -> object:
     """The Fig. 4 matplotlib figure of one demonstration's arrays."""
     import matplotlib
@@ -126,8 +135,10 @@ def figure(a: dict[str, np.ndarray], title: str = "") -> object:
     ax.set_ylabel("position [m]")
     ax.set_title("desired (dashed) and current (solid) end-effector position")
     ax = axes[6]
-    lines(ax, _euler_deg(a["actions/pose"][:, 3:]), rpy, "--", "desired ")
-    lines(ax, _euler_deg(a["obs/ee_quat"]), rpy, "-", "current ")
+    current_rpy = _euler_deg(a["obs/ee_quat"])
+    desired_rpy = _on_branch_of(current_rpy, _euler_deg(a["actions/pose"][:, 3:]))
+    lines(ax, desired_rpy, rpy, "--", "desired ")
+    lines(ax, current_rpy, rpy, "-", "current ")
     ax.set_ylabel("orientation [deg]")
     ax.set_title("desired (dashed) and current (solid) end-effector orientation")
     ax.set_xlabel("time [s]")
