@@ -281,23 +281,56 @@ class _JointExtractor:
         return qv + vv + gv
 
 
-def _image(msg: Any, bag: str) -> np.ndarray:
-    """An (H, W, 3) uint8 RGB array from a sensor_msgs/Image."""
-    enc = msg.encoding.lower()
-    channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3}
-    if enc not in channels:
-        raise ConvertError(f"{bag}: image encoding {msg.encoding!r} is not supported")
-    ch = channels[enc]
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.asarray(msg.data, dtype=np.uint8)
+_IMAGE_CHANNELS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1, "8uc1": 1, "8uc3": 3}
+_U32 = struct.Struct("<I")
+_U32X2 = struct.Struct("<II")
+
+
+def _rgb(enc: str, h: int, w: int, step: int, data: np.ndarray, bag: str) -> np.ndarray:
+    """An (H, W, 3) uint8 RGB view (no copy for rgb/rgba/bgr) of an image's pixel bytes."""
+    enc_l = enc.lower()
+    if enc_l not in _IMAGE_CHANNELS:
+        raise ConvertError(f"{bag}: image encoding {enc!r} is not supported")
+    ch = _IMAGE_CHANNELS[enc_l]
     if step < w * ch or data.size < h * step:
-        raise ConvertError(f"{bag}: image data too short for {w}x{h} {msg.encoding}")
+        raise ConvertError(f"{bag}: image data too short for {w}x{h} {enc}")
     img = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
     if ch == 1:
         return np.repeat(img, 3, axis=2)
-    if enc.startswith("bgr"):
+    if enc_l.startswith("bgr"):
         return img[:, :, 2::-1]
     return img[:, :, :3]
+
+
+def _image(msg: Any, bag: str) -> np.ndarray:
+    """An (H, W, 3) uint8 RGB array from a deserialised sensor_msgs/Image."""
+    data = np.asarray(msg.data, dtype=np.uint8)
+    return _rgb(msg.encoding, int(msg.height), int(msg.width), int(msg.step), data, bag)
+
+
+def _image_raw(raw: bytes, bag: str) -> np.ndarray:
+    """The same as :func:`_image`, read in place from a serialised ROS 1 sensor_msgs/Image.
+
+    No message object is built: the fields are found at their offsets (header: seq, stamp,
+    frame_id; height, width, encoding, is_bigendian, step, data) and the pixels are a view of
+    the raw bytes, so the only copy of a frame is the one into the output array.
+    """
+    try:
+        (n,) = _U32.unpack_from(raw, 12)  # after seq and stamp: frame_id
+        pos = 16 + n
+        h, w = _U32X2.unpack_from(raw, pos)
+        (n,) = _U32.unpack_from(raw, pos + 8)
+        pos += 12
+        enc = bytes(raw[pos : pos + n]).decode("ascii")
+        pos += n + 1  # encoding, is_bigendian (irrelevant for 8-bit encodings)
+        step, n = _U32X2.unpack_from(raw, pos)
+        pos += 8
+    except (struct.error, UnicodeDecodeError):
+        raise ConvertError(f"{bag}: a sensor_msgs/Image message is truncated") from None
+    if pos + n > len(raw):
+        raise ConvertError(f"{bag}: a sensor_msgs/Image message is truncated")
+    data = np.frombuffer(raw, dtype=np.uint8, count=n, offset=pos)
+    return _rgb(enc, h, w, step, data, bag)
 
 
 def _grid(t_start: int, t_end: int, rate_hz: float, bag: str) -> np.ndarray:
@@ -491,7 +524,19 @@ def _convert_open(
         extract, shape, dtype = ex[role]
         msgtype = conn.msgtype
         if role in ("static", "wrist"):
-            shape = _image(deserialize(edges[role][0][1], msgtype), bag.name).shape
+            first = edges[role][0][1]
+            reference = _image(deserialize(first, msgtype), bag.name)
+            shape = reference.shape
+            fast = _image_raw(first, bag.name)
+            if fast.shape == shape and np.array_equal(fast, reference):
+                # The standard layout (checked on the first frame against rosbags' own
+                # deserialisation): read the pixels in place, no message objects.
+                samplers[conn.id] = (
+                    role,
+                    HoldSampler(grid, shape, dtype, lambda raw: _image_raw(raw, bag.name)),
+                    stamp_of[role],
+                )
+                continue
 
         def decode(raw: bytes, extract: Any = extract, msgtype: str = msgtype) -> Any:
             return extract(deserialize(raw, msgtype))

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,30 @@ def _jsonable(value: Any) -> Any:
     return json.loads(json.dumps(value, default=str))
 
 
+NPZ_CHUNK_BYTES = 1 << 22  # array bytes handed to the zip writer per call (CRC then write)
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+    """One ``.npy`` member, stored (not deflated), array bytes streamed without a copy.
+
+    ``np.savez`` hands the zip writer ``tobytes()`` copies of 16 MiB pieces of each array; here
+    the writer gets memoryview slices of the array itself, so the bytes go from the array to
+    the file once (the zip CRC reads them, the ``write`` copies them into the page cache).
+    The result is the member ``np.savez`` writes: same name, npy header and data.
+    """
+    arr = np.asarray(array, order="C")  # (not ascontiguousarray: it makes 0-d arrays 1-d)
+    if arr.dtype.hasobject:
+        raise ValueError(f"{name}: object arrays cannot be written")
+    with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+        # header: dtype, order and shape only (our keys have short shapes, so version 1.0)
+        np.lib.format.write_array_header_1_0(fh, np.lib.format.header_data_from_array_1_0(arr))
+        if arr.nbytes == 0:
+            return
+        view = memoryview(arr.reshape(-1).view(np.uint8))
+        for start in range(0, len(view), NPZ_CHUNK_BYTES):
+            fh.write(view[start : start + NPZ_CHUNK_BYTES])
+
+
 def write_npz(demo: Demo, out_dir: Path, compress: bool = False) -> Path:
     """Write one demonstration to ``out_dir/<name>.npz``.
 
@@ -49,14 +74,19 @@ def write_npz(demo: Demo, out_dir: Path, compress: bool = False) -> Path:
         compress: Use ``np.savez_compressed`` (smaller, slower).
 
     Returns:
-        The file written.
+        The file written (readable with ``np.load``; the same members ``np.savez`` writes).
     """
     path = out_dir / f"{demo.name}.npz"
     tmp = out_dir / f".{demo.name}.npz.part"
     arrays = dict(demo.arrays)
     arrays["__meta__"] = np.array(json.dumps(_jsonable(demo.metadata)))
-    with tmp.open("wb") as f:
-        (np.savez_compressed if compress else np.savez)(f, **arrays)
+    if compress:
+        with tmp.open("wb") as f:
+            np.savez_compressed(f, **arrays)
+    else:
+        with tmp.open("wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, True) as zf:
+            for key, value in arrays.items():
+                _write_member(zf, key, np.asarray(value))
     tmp.replace(path)
     return path
 

@@ -1,0 +1,103 @@
+"""Export fast paths: images read in place from raw bytes, npz members streamed into the zip."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from teleimpedance.export.core import ConvertError, Demo, _image, _image_raw
+from teleimpedance.export.writers import write_npz
+
+
+def _store():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC)
+
+
+def _image_msg(store, data: np.ndarray, h: int, w: int, step: int, enc: str, frame: str):
+    t = store.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=12, nanosec=34)
+    header = t["std_msgs/msg/Header"](seq=7, stamp=stamp, frame_id=frame)
+    return t["sensor_msgs/msg/Image"](
+        header=header, height=h, width=w, encoding=enc, is_bigendian=0, step=step, data=data
+    )
+
+
+@pytest.mark.parametrize(
+    ("enc", "ch", "pad", "frame"),
+    [("rgb8", 3, 0, "camera"), ("bgr8", 3, 5, ""), ("mono8", 1, 3, "wrist_camera_optical"),
+     ("rgba8", 4, 0, "x"), ("bgra8", 4, 2, "static")],
+)  # fmt: skip
+def test_raw_image_equals_the_deserialised_one(enc: str, ch: int, pad: int, frame: str) -> None:
+    store = _store()
+    h, w = 5, 7
+    step = w * ch + pad
+    data = np.arange(h * step, dtype=np.uint32).astype(np.uint8)
+    raw = store.serialize_ros1(
+        _image_msg(store, data, h, w, step, enc, frame), "sensor_msgs/msg/Image"
+    )
+    fast = _image_raw(raw, "b.bag")
+    pixels = data.reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+    expected = {
+        "rgb8": pixels, "bgr8": pixels[:, :, ::-1], "mono8": np.repeat(pixels, 3, axis=2),
+        "rgba8": pixels[:, :, :3], "bgra8": pixels[:, :, 2::-1],
+    }[enc]  # fmt: skip
+    assert fast.shape == (h, w, 3)
+    np.testing.assert_array_equal(fast, expected)
+    np.testing.assert_array_equal(
+        fast, _image(store.deserialize_ros1(raw, "sensor_msgs/msg/Image"), "b")
+    )
+    if enc == "rgb8":  # a view of the message bytes: no copy before the output array
+        assert np.shares_memory(fast, np.frombuffer(raw, np.uint8))
+
+
+def test_raw_image_truncated_or_unsupported_is_a_clear_error() -> None:
+    store = _store()
+    data = np.zeros(4 * 4 * 3, np.uint8)
+    raw = store.serialize_ros1(
+        _image_msg(store, data, 4, 4, 12, "rgb8", "c"), "sensor_msgs/msg/Image"
+    )
+    with pytest.raises(ConvertError, match="b.bag: a sensor_msgs/Image message is truncated"):
+        _image_raw(raw[:-1], "b.bag")
+    with pytest.raises(ConvertError, match="truncated"):
+        _image_raw(raw[:20], "b.bag")
+    raw16 = store.serialize_ros1(
+        _image_msg(store, data, 4, 2, 12, "16UC1", "c"), "sensor_msgs/msg/Image"
+    )
+    with pytest.raises(ConvertError, match="encoding '16UC1' is not supported"):
+        _image_raw(raw16, "b.bag")
+
+
+def test_streamed_npz_has_the_members_and_bytes_of_np_savez(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    arrays = {
+        "time": np.arange(5, dtype=np.int64) * 33_333_333,
+        "obs/ee_pos": rng.normal(size=(5, 3)),
+        "obs/images/static": rng.integers(0, 255, (5, 6, 8, 3), dtype=np.uint8),
+        "obs/ee_quat": rng.normal(size=(5, 8))[:, ::2],  # not contiguous
+        "task/success": np.array([False, False, True, True, True]),
+        "interface/fsr": np.arange(10, dtype=np.uint16).reshape(5, 2),
+        "empty": np.zeros((0, 3)),
+        "success": np.array(True),
+    }
+    demo = Demo("d", Path("d.bag"), arrays, {"task": "peg", "n": 1})
+    path = write_npz(demo, tmp_path)
+    assert path == tmp_path / "d.npz"
+    assert not list(tmp_path.glob(".*part"))
+    ref = tmp_path / "ref.npz"
+    np.savez(ref, **arrays, __meta__=np.array(json.dumps({"task": "peg", "n": 1})))
+    with zipfile.ZipFile(path) as ours, zipfile.ZipFile(ref) as theirs:
+        assert ours.namelist() == theirs.namelist()
+        assert all(i.compress_type == zipfile.ZIP_STORED for i in ours.infolist())
+        for name in theirs.namelist():  # identical npy bytes (header and data); CRCs checked
+            assert ours.read(name) == theirs.read(name), name
+    with np.load(path) as z:
+        for key, value in arrays.items():
+            assert z[key].shape == value.shape and z[key].dtype == value.dtype
+            np.testing.assert_array_equal(z[key], value)
+        assert json.loads(str(z["__meta__"])) == {"task": "peg", "n": 1}
