@@ -163,3 +163,21 @@ def _param_text(value: Any) -> str:
     import yaml
 
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+class Collector:
+    """Keeps every message of a topic with its arrival time (``time.monotonic``)."""
+
+    def __init__(self, topic: str, cls: type) -> None:
+        import rospy
+
+        self.msgs: list[Any] = []
+        self.times: list[float] = []
+        self.sub = rospy.Subscriber(topic, cls, self._cb, queue_size=1000)
+
+    def _cb(self, msg: Any) -> None:
+        self.msgs.append(msg)  # list.append is atomic: no lock needed for the callback thread
+        self.times.append(time.monotonic())
+
+    def close(self) -> None:
+        self.sub.unregister()

@@ -19,7 +19,7 @@ import tty
 from pathlib import Path
 
 import pytest
-from rosharness import LOG_DIR, free_port, wait_for
+from rosharness import LOG_DIR, Collector, free_port, wait_for
 from test_firmware_core import load_hostbuild
 
 pytestmark = pytest.mark.integration
@@ -65,19 +65,6 @@ class FakeDevice:
             self.proc.kill()
             self.proc.wait(timeout=5)
         self.stderr.close()
-
-
-class Collector:
-    def __init__(self, topic: str, cls: type) -> None:
-        import rospy
-
-        self.msgs: list = []
-        self.times: list[float] = []
-        self.sub = rospy.Subscriber(topic, cls, self._cb, queue_size=1000)
-
-    def _cb(self, msg) -> None:
-        self.msgs.append(msg)
-        self.times.append(time.monotonic())
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import time
 import tty
 
 import pytest
-from rosharness import free_port, wait_for
+from rosharness import Collector, free_port, wait_for
 
 from teleimpedance.rosserial import codec, layouts
 from teleimpedance.rosserial.device import DeviceNode, EndpointSpec
@@ -21,24 +21,6 @@ from teleimpedance.rosserial.layouts import TopicInfo
 from teleimpedance.rosserial.virtual_m5 import InterfaceInputs, encode_interface_state
 
 pytestmark = pytest.mark.integration
-
-
-class Collector:
-    """Keeps every message of a topic (thread-safe enough for list.append)."""
-
-    def __init__(self, topic: str, cls: type) -> None:
-        import rospy
-
-        self.msgs: list = []
-        self.times: list[float] = []
-        self.sub = rospy.Subscriber(topic, cls, self._cb, queue_size=1000)
-
-    def _cb(self, msg) -> None:
-        self.msgs.append(msg)
-        self.times.append(time.monotonic())
-
-    def close(self) -> None:
-        self.sub.unregister()
 
 
 def diagnostics_value(ns: str, key: str, timeout: float = 5.0) -> int:
