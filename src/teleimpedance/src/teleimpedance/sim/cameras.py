@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.tracking.geometry import look_at
+
 #: Rotation from an OpenGL eye frame (x right, y up, z backward) to an optical frame and back.
 _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
@@ -214,17 +216,11 @@ def look_at_pose(
     Raises:
         CameraConfigError: When target equals position or ``up`` is parallel to the optical axis.
     """
-    p = np.asarray(position, dtype=float)
-    z = np.asarray(target, dtype=float) - p
-    if np.linalg.norm(z) < 1e-9:
-        raise CameraConfigError("look_at must differ from position")
-    z /= np.linalg.norm(z)
-    x = np.cross(z, np.asarray(up, dtype=float))
-    if np.linalg.norm(x) < 1e-6:
-        raise CameraConfigError("up must not be parallel to the viewing direction")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return p, Rotation.from_matrix(np.column_stack([x, y, z]))
+    try:
+        T = look_at(position, target, up)
+    except ValueError as err:
+        raise CameraConfigError(str(err)) from err
+    return T[:3, 3], Rotation.from_matrix(T[:3, :3])
 
 
 def view_matrix_gl(position: np.ndarray, rotation: Rotation) -> list[float]:
