@@ -101,3 +101,45 @@ def test_streamed_npz_has_the_members_and_bytes_of_np_savez(tmp_path: Path) -> N
             assert z[key].shape == value.shape and z[key].dtype == value.dtype
             np.testing.assert_array_equal(z[key], value)
         assert json.loads(str(z["__meta__"])) == {"task": "peg", "n": 1}
+
+
+def test_one_process_with_the_writer_thread_keeps_order_and_reports_failures(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--jobs 1: demo i is written while i + 1 converts; a failed write is that bag's error."""
+    from teleimpedance.export import cli, synth
+
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    stamps = {}
+    for name in ("a", "b", "d", "e"):
+        stamps[name] = synth.write_bag(
+            bags / f"{name}.bag", 0.5, synth.default_streams(100.0), image_size=(16, 12)
+        )
+    (bags / "c.bag").write_bytes(b"")  # fails to convert while a's write may be pending
+    real = cli.write_npz
+
+    def failing(demo, out_dir, compress=False):
+        if demo.name == "d":
+            raise OSError(28, "No space left on device")
+        return real(demo, out_dir, compress=compress)
+
+    monkeypatch.setattr(cli, "write_npz", failing)
+    assert cli.main([str(bags), "-o", str(tmp_path / "out"), "--no-progress", "-q"]) == 1
+    errors = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error:")]
+    assert len(errors) == 2
+    assert "c.bag" in errors[0] and "empty file" in errors[0]
+    assert "d.bag: writing its demonstration failed" in errors[1] and "No space" in errors[1]
+    index = json.loads((tmp_path / "out" / "index.json").read_text())
+    assert [d["name"] for d in index["demos"]] == ["a", "b", "e"]
+    assert [Path(f["source_bag"]).name for f in index["failed"]] == ["c.bag", "d.bag"]
+    for name in ("a", "b", "e"):
+        with np.load(tmp_path / "out" / f"{name}.npz") as z:
+            img = z["obs/images/static"]
+            assert img.shape[1:] == (12, 16, 3)
+            t = z["time"]
+            cam = stamps[name]["/robot/static_camera/image_raw"]
+            k = np.searchsorted(cam, t, side="right") - 1  # the held frame of each sample
+            for i in range(len(t)):
+                np.testing.assert_array_equal(img[i], synth.image(int(k[i]), 16, 12))
+    assert not (tmp_path / "out" / "d.npz").exists()

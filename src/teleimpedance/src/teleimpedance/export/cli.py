@@ -19,11 +19,11 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, convert, demo_name
+from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, convert, demo_name
 from teleimpedance.export.writers import (
     HDF5_NAME,
     INDEX_NAME,
@@ -76,6 +76,30 @@ def _message_total(bags: Sequence[Path]) -> int | None:
     return total
 
 
+def _write(demo: Demo, out_dir: Path, part_dir: Path | None, fmt: str, compress: bool) -> dict:
+    """Write one converted demonstration; returns its index entry."""
+    if fmt == "npz":
+        file = write_npz(demo, out_dir, compress=compress).name
+    else:
+        assert part_dir is not None
+        part = part_dir / f"{demo.name}.h5"
+        write_hdf5_demo(demo, part)
+        file = str(part)
+    return summary(demo, file)
+
+
+def _convert(
+    bag: Path, name: str, rate: float, clock: str, images: bool, progress_queue: Any
+) -> Demo:
+    def progress(n: int) -> None:
+        if progress_queue is not None:
+            progress_queue.put(n)
+
+    demo = convert(bag, rate_hz=rate, clock=clock, images=images, progress=progress)
+    demo.name = name
+    return demo
+
+
 def _job(
     bag: Path,
     name: str,
@@ -89,21 +113,25 @@ def _job(
     progress_queue: Any,
 ) -> dict[str, Any]:
     """Convert and write one bag (runs in a worker process)."""
+    demo = _convert(bag, name, rate, clock, images, progress_queue)
+    try:
+        return _write(demo, out_dir, part_dir, fmt, compress)
+    except OSError as err:
+        raise ConvertError(f"{bag}: writing its demonstration failed: {err}") from None
 
-    def progress(n: int) -> None:
-        if progress_queue is not None:
-            progress_queue.put(n)
 
-    demo = convert(bag, rate_hz=rate, clock=clock, images=images, progress=progress)
-    demo.name = name
-    if fmt == "npz":
-        file = write_npz(demo, out_dir, compress=compress).name
-    else:
-        assert part_dir is not None
-        part = part_dir / f"{name}.h5"
-        write_hdf5_demo(demo, part)
-        file = str(part)
-    return summary(demo, file)
+def _collect(
+    writing: tuple[int, Future[dict[str, Any]]], results: list[dict[str, Any]], bags: list[Path]
+) -> None:
+    """Wait for a write started by the writer thread; a failed write is that bag's error."""
+    i, fut = writing
+    try:
+        results[i] = fut.result()
+    except OSError as err:
+        results[i] = {
+            "error": f"{bags[i]}: writing its demonstration failed: {err}",
+            "source_bag": str(bags[i]),
+        }
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -211,15 +239,33 @@ def _run(
     results: list[dict[str, Any]] = [{} for _ in bags]
     try:
         if args.jobs == 1 or len(bags) == 1:
+            # One process; a writer thread writes demo i (zip CRC and file writes release the
+            # GIL) while demo i + 1 is converted. At most two demonstrations in memory.
             q: Any = queue.SimpleQueue()
-            for i, (bag, name) in enumerate(zip(bags, names, strict=True)):
-                try:
-                    results[i] = _job(bag, name, out, part_dir, *common, q)
-                except ConvertError as err:
-                    results[i] = {"error": str(err), "source_bag": str(bag)}
-                while not q.empty():
-                    msg_bar.update(q.get())
-                bag_bar.update(1)
+            fmt, rate, clock, images, compress = common
+            with ThreadPoolExecutor(max_workers=1) as writer:
+                writing: tuple[int, Future[dict[str, Any]]] | None = None
+                for i, (bag, name) in enumerate(zip(bags, names, strict=True)):
+                    try:
+                        demo: Demo | None = _convert(bag, name, rate, clock, images, q)
+                    except ConvertError as err:
+                        results[i] = {"error": str(err), "source_bag": str(bag)}
+                        demo = None
+                    if writing is not None:
+                        _collect(writing, results, bags)
+                        bag_bar.update(1)
+                        writing = None
+                    if demo is not None:
+                        fut = writer.submit(_write, demo, out, part_dir, fmt, compress)
+                        writing = (i, fut)
+                        del demo
+                    else:
+                        bag_bar.update(1)
+                    while not q.empty():
+                        msg_bar.update(q.get())
+                if writing is not None:
+                    _collect(writing, results, bags)
+                    bag_bar.update(1)
             return results
         with multiprocessing.Manager() as manager:
             q = manager.Queue()
