@@ -11,12 +11,15 @@ half-way crossing of a step edge is unbiased.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
 _NEXT = np.array([1, 2, 3, 0])
 _PREV = np.array([3, 0, 1, 2])
 _UNIT = np.linspace(-1.0, 1.0, 17)  # profile samples across an edge, in units of its half-length
+_OUTWARD = np.array([1.0, -1.0])
 
 
 def refine_corners_by_edges(
@@ -45,6 +48,20 @@ def refine_corners_by_edges(
     return refine_markers_by_edges(gray, c, samples, margin, max_shift, min_side)[0]
 
 
+@lru_cache(maxsize=8)
+def _sample_params(samples: int, margin: float) -> np.ndarray:
+    """Positions of the edge samples along a side, as fractions of its length, (S, 1)."""
+    return np.linspace(margin, 1.0 - margin, samples)[:, None]
+
+
+@lru_cache(maxsize=8)
+def _grid(samples: int, margin: float) -> np.ndarray:
+    """(S * steps, 3) rows (1, t, u): t along a side, u across it (units of the half-length)."""
+    t = np.repeat(np.linspace(margin, 1.0 - margin, samples), len(_UNIT))
+    u = np.tile(_UNIT, samples)
+    return np.column_stack([np.ones_like(t), t, u])
+
+
 def refine_markers_by_edges(
     gray: np.ndarray,
     corners: np.ndarray,
@@ -53,65 +70,72 @@ def refine_markers_by_edges(
     max_shift: float = 4.0,
     min_side: float = 12.0,
 ) -> np.ndarray:
-    """:func:`refine_corners_by_edges` for M markers at once: (M, 4, 2) in, (M, 4, 2) out."""
+    """:func:`refine_corners_by_edges` for M markers at once: (M, 4, 2) in, (M, 4, 2) out.
+
+    Written for the per-frame path: every step works on all markers, sides and samples at once
+    (a few dozen numpy calls per frame, whatever the number of markers).
+    """
     c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     m = c.shape[0]
     if m == 0:
         return c.copy()
-    b = c[:, _NEXT]
-    vec = b - c
-    side = np.linalg.norm(vec, axis=2)  # (M, 4)
+    vec = c[:, _NEXT] - c
+    side = np.hypot(vec[..., 0], vec[..., 1])  # (M, 4)
     d = vec / np.maximum(side, 1e-9)[..., None]
-    n = np.stack([d[..., 1], -d[..., 0]], axis=2)  # outward normal for clockwise corners
+    n = d[..., ::-1] * _OUTWARD  # outward normal (d_y, -d_x) for clockwise corners
     # Profile half-length per side: well inside the one-cell black border and the white margin
     # outside it, whose thickness across a side follows the length of the neighbouring sides.
-    across = np.minimum(side[:, _PREV], side[:, _NEXT])
-    half = np.minimum(np.maximum(across / 12.0, 1.0), 4.0)  # (M, 4)
+    half = np.minimum(np.maximum(np.minimum(side[:, _PREV], side[:, _NEXT]) / 12.0, 1.0), 4.0)
     steps = len(_UNIT)
-    unit = _UNIT
-    t = np.linspace(margin, 1.0 - margin, samples)
-    base = c[:, :, None, :] + vec[:, :, None, :] * t[None, None, :, None]  # (M, 4, S, 2)
-    off = half[..., None] * unit  # (M, 4, O)
-    pts = base[:, :, :, None, :] + n[:, :, None, None, :] * off[:, :, None, :, None]
+    # Every profile point is corner + t * side vector + u * half * normal: one matrix product of
+    # the constant (t, u) grid with the per-side (corner, side vector, scaled normal) rows.
+    basis = np.empty((m, 4, 3, 2))
+    basis[:, :, 0] = c
+    basis[:, :, 1] = vec
+    basis[:, :, 2] = n * half[..., None]
     rows = m * 4 * samples
-    map_x = np.ascontiguousarray(pts[..., 0].reshape(rows, steps), dtype=np.float32)
-    map_y = np.ascontiguousarray(pts[..., 1].reshape(rows, steps), dtype=np.float32)
-    prof = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    prof = prof.astype(np.float64)
-    lo = prof[:, :3].mean(axis=1)
-    hi = prof[:, -3:].mean(axis=1)
+    pts = _grid(samples, margin) @ basis.reshape(m * 4, 3, 2)  # (M * 4, S * steps, 2)
+    prof = cv2.remap(
+        gray,
+        pts.reshape(rows, steps, 2).astype(np.float32),
+        None,
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float64)  # (rows, steps)
+    lo = prof[:, :3].sum(axis=1) / 3.0
+    hi = prof[:, -3:].sum(axis=1) / 3.0
     mid = (lo + hi) / 2.0
     idx = np.argmax(prof >= mid[:, None], axis=1)  # first crossing from dark to bright
     ok = (hi - lo > 20.0) & (idx > 0)
-    i1 = np.clip(idx, 1, steps - 1)
-    r = np.arange(rows)
-    v0, v1 = prof[r, i1 - 1], prof[r, i1]
+    i1 = np.maximum(idx, 1)
+    flat = prof.ravel()
+    at = np.arange(0, rows * steps, steps) + i1
+    v0, v1 = flat[at - 1], flat[at]
     frac = np.where(v1 > v0, (mid - v0) / np.maximum(v1 - v0, 1e-9), 0.5)
-    half_r = np.repeat(half.ravel(), samples)
-    o = half_r * (unit[i1 - 1] + frac * (unit[1] - unit[0]))
-    edge = base.reshape(rows, 2) + np.repeat(n.reshape(-1, 2), samples, axis=0) * o[:, None]
+    o = half[:, :, None] * (_UNIT[i1 - 1] + frac * (_UNIT[1] - _UNIT[0])).reshape(m, 4, samples)
+    base = c[:, :, None, :] + vec[:, :, None, :] * _sample_params(samples, margin)  # (M,4,S,2)
+    e = base + n[:, :, None, :] * o[..., None]  # (M, 4, S, 2) edge points
     # Weighted total-least-squares line per side (weights 0/1 from ok).
-    w = ok.reshape(m, 4, samples).astype(np.float64)
-    e = edge.reshape(m, 4, samples, 2)
-    cnt = w.sum(axis=2)  # (M, 4)
-    mean = (e * w[..., None]).sum(axis=2) / np.maximum(cnt, 1.0)[..., None]
-    q = (e - mean[:, :, None, :]) * w[..., None]
-    sxx = (q[..., 0] ** 2).sum(axis=2)
-    syy = (q[..., 1] ** 2).sum(axis=2)
-    sxy = (q[..., 0] * q[..., 1]).sum(axis=2)
-    ang = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=2)  # (M, 4, 2)
+    w = ok.reshape(m, 4, samples, 1).astype(np.float64)
+    cnt = w.sum(axis=2)[..., 0]  # (M, 4)
+    mean = (e * w).sum(axis=2) / np.maximum(cnt, 1.0)[..., None]
+    q = (e - mean[:, :, None, :]) * w
+    cov = np.einsum("mksi,mksj->mkij", q, q)  # (M, 4, 2, 2) scatter matrices
+    ang = 0.5 * np.arctan2(2.0 * cov[..., 0, 1], cov[..., 0, 0] - cov[..., 1, 1])
+    dx, dy = np.cos(ang), np.sin(ang)
     # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
-    p1, d1 = mean[:, _PREV], dirs[:, _PREV]
-    p2, d2 = mean, dirs
-    det = d1[..., 0] * (-d2[..., 1]) - d1[..., 1] * (-d2[..., 0])
-    rhs = p2 - p1
-    s1 = (rhs[..., 0] * (-d2[..., 1]) - rhs[..., 1] * (-d2[..., 0])) / np.where(
-        np.abs(det) < 1e-6, 1.0, det
-    )
-    new = p1 + s1[..., None] * d1
-    fit_ok = (cnt >= 3) & (cnt >= 3)[:, _PREV] & (np.abs(det) >= 1e-6)
-    shift_ok = np.linalg.norm(new - c, axis=2) <= max_shift
-    marker_ok = side.min(axis=1) >= min_side
-    use = fit_ok & shift_ok & marker_ok[:, None]
+    d1x, d1y = dx[:, _PREV], dy[:, _PREV]
+    p1 = mean[:, _PREV]
+    rhs = mean - p1
+    det = d1y * dx - d1x * dy
+    bad_det = np.abs(det) < 1e-6
+    s1 = (rhs[..., 1] * dx - rhs[..., 0] * dy) / np.where(bad_det, 1.0, det)
+    new = np.empty_like(c)
+    new[..., 0] = p1[..., 0] + s1 * d1x
+    new[..., 1] = p1[..., 1] + s1 * d1y
+    moved = new - c
+    fit = cnt >= 3
+    use = fit & fit[:, _PREV] & ~bad_det
+    use &= np.hypot(moved[..., 0], moved[..., 1]) <= max_shift
+    use &= (side.min(axis=1) >= min_side)[:, None]
     return np.where(use[..., None], new, c)
