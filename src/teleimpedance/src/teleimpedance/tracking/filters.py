@@ -62,20 +62,29 @@ class _CV1D:
     def __init__(self, q: float, r: float) -> None:
         self.q = q
         self.r = r
-        self.P = np.diag([r, 1.0])
+        self.reset()
 
     def reset(self) -> None:
-        self.P = np.diag([self.r, 1.0])
+        # The symmetric 2x2 covariance as three floats (plain float arithmetic: on the per-frame
+        # path numpy's per-call cost on 2x2 matrices is larger than the arithmetic itself).
+        self._p00, self._p01, self._p11 = self.r, 0.0, 1.0
+
+    @property
+    def P(self) -> np.ndarray:
+        """The covariance [[pos, pos-vel], [pos-vel, vel]]."""
+        return np.array([[self._p00, self._p01], [self._p01, self._p11]])
 
     def step(self, dt: float) -> tuple[float, float]:
         """Predict over dt, update with one measurement; return the gains (position, velocity)."""
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        Q = self.q**2 * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-        P = F @ self.P @ F.T + Q
-        s = P[0, 0] + self.r**2
-        k = P[:, 0] / s
-        self.P = P - np.outer(k, P[0, :])
-        return float(k[0]), float(k[1])
+        q2 = self.q * self.q
+        # P = F P F^T + Q with F = [[1, dt], [0, 1]], Q = q^2 [[dt^3/3, dt^2/2], [dt^2/2, dt]].
+        p00 = self._p00 + 2.0 * dt * self._p01 + dt * dt * self._p11 + q2 * dt**3 / 3.0
+        p01 = self._p01 + dt * self._p11 + q2 * dt * dt / 2.0
+        p11 = self._p11 + q2 * dt
+        s = p00 + self.r * self.r
+        k0, k1 = p00 / s, p01 / s
+        self._p00, self._p01, self._p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        return k0, k1
 
 
 class KalmanPoseFilter:

@@ -37,7 +37,6 @@ from teleimpedance.tracking.geometry import (
 )
 
 PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
-_LM_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 6, 1e-7)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -145,7 +144,7 @@ def marker_alpha(T_CA: np.ndarray) -> float:
     """The paper's alpha = cos(theta): cosine between p_CA and -z_A (z_A = third column of R_CA)."""
     p = T_CA[:3, 3]
     ez = T_CA[:3, 2]
-    return float(-ez @ p / (np.linalg.norm(ez) * np.linalg.norm(p)))
+    return float(-(ez @ p) / math.sqrt(float(ez @ ez) * float(p @ p)))
 
 
 def ippe_marker_poses(
@@ -259,6 +258,22 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
+def _refine(
+    obj_I: np.ndarray, img: np.ndarray, K: np.ndarray, D: np.ndarray, T_CI: np.ndarray
+) -> np.ndarray:
+    """``T_CI`` refined by Levenberg-Marquardt over all corners (the reprojection error in px).
+
+    ``solvePnP(SOLVEPNP_ITERATIVE, useExtrinsicGuess)`` stops once the step is negligible;
+    ``solvePnPRefineLM`` runs its full iteration count even from a converged start (3-4 times
+    the cost while tracking, where the last pose is already nearly right).
+    """
+    rvec, tvec = rvec_tvec_from_T(T_CI)
+    ok, rvec, tvec = cv2.solvePnP(
+        obj_I, img, K, D, rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
+    )
+    return T_from_rvec_tvec(rvec, tvec) if ok else T_CI
+
+
 def _score_candidates(
     obj_I: np.ndarray, img: np.ndarray, cands: list[np.ndarray], K: np.ndarray, D: np.ndarray
 ) -> list[tuple[float, int]]:
@@ -269,9 +284,12 @@ def _score_candidates(
     """
     if not cands:
         return []
-    img_n = cv2.undistortPoints(img.reshape(-1, 1, 2), K, D).reshape(-1, 2)
+    if D.size == 0 or not D.any():
+        img_n = (img - K[:2, 2]) / (K[0, 0], K[1, 1])
+    else:
+        img_n = cv2.undistortPoints(img.reshape(-1, 1, 2), K, D).reshape(-1, 2)
     Ts = np.asarray(cands)
-    Pc = np.einsum("nij,pj->npi", Ts[:, :3, :3], obj_I) + Ts[:, None, :3, 3]
+    Pc = obj_I @ Ts[:, :3, :3].transpose(0, 2, 1) + Ts[:, None, :3, 3]
     z = Pc[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         d = Pc[..., :2] / z[..., None] - img_n[None]
@@ -281,6 +299,11 @@ def _score_candidates(
     return [(float(rms[k]), int(k)) for k in order]
 
 
+def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
+    dp, dr = pose_error(A, B)
+    return dp < max_dp and dr < max_dr_deg
+
+
 class RigidSolver:
     """One PnP over all visible corners of the cube (see the module docstring)."""
 
@@ -288,21 +311,28 @@ class RigidSolver:
         self.cube = cube
         self.settings = settings or RigidSettings()
         self._corners_I = {i: cube.corners_in_interface(i) for i in cube.ids}
-        self._centres_normals_I = {}
-        for f in cube.faces:
-            T_IA = f.T_IA
-            self._centres_normals_I[f.marker_id] = (T_IA[:3, 3].copy(), T_IA[:3, 2].copy())
+        self._face_row = {f.marker_id: k for k, f in enumerate(cube.faces)}
+        self._face_ids = [f.marker_id for f in cube.faces]
+        self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
+        self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
+
+    def face_alphas(self, T_CI: np.ndarray, ids: list[int] | None = None) -> np.ndarray:
+        """alpha = cos(view angle) of the faces ``ids`` (all faces, cube order, when None) under
+        the pose T_CI: the cosine between the view ray to the face centre and -normal [1]."""
+        rows = slice(None) if ids is None else [self._face_row[i] for i in ids]
+        R = T_CI[:3, :3]
+        c = self._centres_I[rows] @ R.T + T_CI[:3, 3]
+        n = self._normals_I[rows] @ R.T
+        return -(n * c).sum(axis=1) / np.sqrt((c * c).sum(axis=1))
 
     def _visibility_mismatch(
         self, T_CI: np.ndarray, detected: set[int], K: np.ndarray, size: tuple[int, int]
     ) -> int:
         bad = 0
-        R, t = T_CI[:3, :3], T_CI[:3, 3]
         w, h = size
-        for marker_id, (c_I, n_I) in self._centres_normals_I.items():
-            c = R @ c_I + t
-            n = R @ n_I
-            alpha = float(-n @ c / np.linalg.norm(c))
+        alphas = self.face_alphas(T_CI)
+        centres = self._centres_I @ T_CI[:3, :3].T + T_CI[:3, 3]
+        for marker_id, alpha, c in zip(self._face_ids, alphas, centres, strict=True):
             if marker_id in detected:
                 if alpha <= 0.0:
                     bad += 10  # seen from behind: impossible
@@ -348,7 +378,7 @@ class RigidSolver:
             best = self._best(obj, img, cands, K, D, set(used), image_size, prior_T_CI)
             if best is None or len(used) < 2:
                 return best
-            alphas = np.array([self._alpha(best.T_CI, i) for i in used])
+            alphas = self.face_alphas(best.T_CI, used)
             keep = alphas >= self.settings.min_alpha
             if not keep.all() and keep.any():
                 used = [i for i, k in zip(used, keep, strict=True) if k]
@@ -379,16 +409,14 @@ class RigidSolver:
         """
         s = self.settings
         used = [d.marker_id for d in detections]
-        alphas = [self._alpha(prior_T_CI, i) for i in used]
-        if not any(a >= s.min_alpha for a in alphas):
+        keep = self.face_alphas(prior_T_CI, used) >= s.min_alpha
+        if not keep.any():
             return None
-        used = [i for i, a in zip(used, alphas, strict=True) if a >= s.min_alpha]
+        used = [i for i, k in zip(used, keep, strict=True) if k]
         by_id = {d.marker_id: d for d in detections}
         obj = np.concatenate([self._corners_I[i] for i in used])
         img = np.concatenate([by_id[i].corners for i in used])
-        rvec, tvec = rvec_tvec_from_T(prior_T_CI)
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, D, rvec, tvec, _LM_CRITERIA)
-        T = T_from_rvec_tvec(rvec, tvec)
+        T = _refine(obj, img, K, D, prior_T_CI)
         if T[2, 3] <= 0:
             return None
         proj = _project(obj, T, K, D)
@@ -397,12 +425,6 @@ class RigidSolver:
         if per_marker.max() > s.track_px:
             return None
         return RigidSolution(T, float(np.sqrt(sq.mean())), sorted(used), False)
-
-    def _alpha(self, T_CI: np.ndarray, marker_id: int) -> float:
-        c_I, n_I = self._centres_normals_I[marker_id]
-        c = T_CI[:3, :3] @ c_I + T_CI[:3, 3]
-        n = T_CI[:3, :3] @ n_I
-        return float(-n @ c / np.linalg.norm(c))
 
     def _best(
         self,
@@ -423,18 +445,18 @@ class RigidSolver:
             if not math.isfinite(err) or err > worth:
                 break
             T = cands[k]
-            if any(pose_error(T, P)[1] < 5.0 and pose_error(T, P)[0] < 0.01 for P in picked):
+            if any(_same_pose(T, P, 0.01, 5.0) for P in picked):
                 continue
             picked.append(T)
             if len(picked) >= s.max_candidates:
                 break
-        refined = []
+        refined: list[tuple[float, np.ndarray]] = []
         for T in picked:
-            rvec, tvec = rvec_tvec_from_T(T)
-            rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, D, rvec, tvec, _LM_CRITERIA)
-            T_ref = T_from_rvec_tvec(rvec, tvec)
-            refined.append((_rms(obj, img, T_ref, K, D), T_ref))
-        refined = [r for r in refined if math.isfinite(r[0])]
+            T_ref = _refine(obj, img, K, D, T)
+            err = _rms(obj, img, T_ref, K, D)
+            # Two starts that converged to the same pose are one candidate, not a tie.
+            if math.isfinite(err) and not any(_same_pose(T_ref, P, 1e-3, 1.0) for _, P in refined):
+                refined.append((err, T_ref))
         if not refined:
             return None
         refined.sort(key=lambda r: r[0])
@@ -687,9 +709,7 @@ class CubeTracker:
         if self._last_t is not None and t - self._last_t > c.filter_reset_gap:
             self.filter.reset()
         self._last_T_WhI, self._last_t = T_WhI, t
-        alphas = np.array(
-            [max(marker_alpha(sol.T_CI @ self.cube.face(i).T_IA), 0.0) for i in sol.marker_ids]  # type: ignore[union-attr]
-        )
+        alphas = np.maximum(self.solver.face_alphas(sol.T_CI, sol.marker_ids), 0.0)
         weights = (
             alphas / alphas.sum() if alphas.sum() > 0 else np.full(len(alphas), 1 / len(alphas))
         )
