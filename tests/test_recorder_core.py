@@ -90,7 +90,9 @@ def test_metadata_is_json_and_the_stop_message_overrides():
         wall_time=WALL,
         reason="teleop",
         topics=["/joint_states"],
+        image_downscale=2,
     )
+    assert start["image_downscale"] == 2
     stop = stop_metadata(
         ros_time=3.0, wall_time=WALL, success=True, counts={"/a": 3}, reason="teleop"
     )

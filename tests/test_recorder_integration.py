@@ -213,6 +213,7 @@ def test_round_trip_recorded_demo_exports_what_was_published(start_node, session
     assert demo.metadata["task"] == "peg_in_hole" and demo.metadata["operator"] == "pytest"
     assert demo.metadata["success"] is True and demo.arrays["success"].item() is True
     assert len(demo.metadata["git_revision"]) >= 7
+    assert demo.metadata["image_downscale"] == 2  # the default: half resolution
     a = demo.arrays
     assert demo.num_samples >= 40
     for i, t in enumerate(a["time"]):
@@ -234,9 +235,9 @@ def test_round_trip_recorded_demo_exports_what_was_published(start_node, session
         obj = zoh(session.sent["sim/objects"], t)
         assert a["obs/hole_pose"][i, 2] == obj.poses[1].position.z
         img = zoh(session.sent["robot/wrist_camera/image_raw"], t)
-        np.testing.assert_array_equal(
-            a["obs/images/wrist"][i].ravel(), np.frombuffer(img.data, np.uint8)
-        )
+        full = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+        # the default recording keeps every 2nd row and column (image_downscale 2)
+        np.testing.assert_array_equal(a["obs/images/wrist"][i], full[::2, ::2])
     first = max(
         sent[0][0]
         for topic, sent in session.sent.items()
@@ -248,7 +249,7 @@ def test_round_trip_recorded_demo_exports_what_was_published(start_node, session
 def test_sigkill_mid_demo_loses_at_most_the_last_second(start_node, session, tmp_path):
     import rospy
 
-    rec = start_recorder(start_node, tmp_path, flush_period=0.5)
+    rec = start_recorder(start_node, tmp_path, flush_period=0.5, image_downscale=1)  # raw
     session.wait_connected()
     wait_for(lambda: session.status.get("recording") is False, 10)
     session.toggle(True, rospy.Time.now())
@@ -263,6 +264,7 @@ def test_sigkill_mid_demo_loses_at_most_the_last_second(start_node, session, tmp
     last_sent = session.sent["teleop/command"][-1][0]
     assert demo.arrays["time"][-1] >= last_sent - 1_000_000_000
     assert demo.metadata["task"] == "peg_in_hole"  # the start metadata survived
+    assert demo.arrays["obs/images/wrist"].shape[1:] == (48, 64, 3)  # full resolution
 
 
 def test_no_drops_at_the_real_topic_rates(start_node, tmp_path, test_node):

@@ -17,7 +17,8 @@ topics:                   # recorded raw (any type), relative names (resolved in
 image_topics:             # camera images (sensor_msgs/Image), recorded raw unless image_downscale > 1
   - robot/static_camera/image_raw
   - robot/wrist_camera/image_raw
-image_downscale: 1        # [1] keep every n-th row and column of the images (1 = full resolution)
+image_downscale: 2        # [1] keep every n-th row and column of the images: 2 = 320x240 -> 160x120 (default; 4x less disk,
+                          #     13 instead of 51 GB per hour), 1 = full resolution (recorded raw)
 compression: none         # bag chunk compression: none, lz4 (fast) or bz2 (small, CPU-heavy)
 chunk_threshold: 262144   # [bytes] a chunk is written once this much data is buffered
 flush_period: 0.5         # [s, wall clock] open chunk flushed to the kernel this often (SIGKILL loses at most this)

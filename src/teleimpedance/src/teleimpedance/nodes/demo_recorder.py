@@ -51,6 +51,10 @@ COMPRESSION = {
     "bz2": rosbag.Compression.BZ2,
 }
 
+# Cameras recorded at half resolution by default: 4x less bag and dataset (320x240 rgb8 at 30 Hz
+# is 50.8 GB per hour for two cameras), still above the 84-128 px images policies train on.
+DEFAULT_IMAGE_DOWNSCALE = 2
+
 
 def downscale(msg: Image, factor: int) -> Image:
     """Keep every ``factor``-th row and column of an 8-bit image (no interpolation, no blur)."""
@@ -101,7 +105,8 @@ class DemoRecorderNode:
     Parameters (config/demo_recorder.yaml):
         ~output_dir (str, default ``$TELEIMPEDANCE_ROOT/demos`` or ``./demos``).
         ~prefix (str, ``demo``). ~topics, ~image_topics (list of str, relative names).
-        ~image_downscale (int >= 1, 1). ~compression (none|lz4|bz2, none).
+        ~image_downscale (int >= 1, 2: every 2nd row and column, 320x240 -> 160x120; 1 = full
+            resolution, recorded raw). ~compression (none|lz4|bz2, none).
         ~chunk_threshold (int, bytes, 262144). ~flush_period (float, s, 0.5).
         ~min_free_space_mb (float, MB, 500; a running recording is stopped cleanly when the free
             space falls below a quarter of it). ~queue_size (int, 2000), ~image_queue_size (int, 100).
@@ -121,7 +126,7 @@ class DemoRecorderNode:
         self.topics = [str(t) for t in p.get("topics", DEFAULT_TOPICS)]
         self.image_topics = [str(t) for t in p.get("image_topics", DEFAULT_IMAGE_TOPICS)]
         try:
-            self.factor = int(p.get("image_downscale", 1))
+            self.factor = int(p.get("image_downscale", DEFAULT_IMAGE_DOWNSCALE))
             self.chunk_threshold = int(p.get("chunk_threshold", 262144))
             self.flush_period = float(p.get("flush_period", 0.5))
             min_free = float(p.get("min_free_space_mb", 500.0)) * 1e6
@@ -236,6 +241,7 @@ class DemoRecorderNode:
                 wall_time=wall,
                 reason=reason,
                 topics=[self._resolved(t) for t in self.topics + self.image_topics],
+                image_downscale=self.factor,
             )
             self._write_meta(meta, now)
             self._flush_locked()

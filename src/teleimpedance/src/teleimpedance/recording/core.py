@@ -207,8 +207,13 @@ def start_metadata(
     wall_time: datetime.datetime,
     reason: str,
     topics: list[str],
+    image_downscale: int = 1,
 ) -> dict[str, Any]:
-    """The ``/demo/metadata`` JSON written when a demonstration starts."""
+    """The ``/demo/metadata`` JSON written when a demonstration starts.
+
+    ``image_downscale`` is the recorder's camera setting (every n-th row and column kept), so
+    a dataset says at what resolution its images were recorded.
+    """
     return {
         "event": "start",
         "bag": path.name,
@@ -220,6 +225,7 @@ def start_metadata(
         "start_wall_time": wall_time.isoformat(),
         "started_by": reason,
         "topics": topics,
+        "image_downscale": image_downscale,
         "success": None,
     }
 
