@@ -26,6 +26,7 @@ unit and frame of each.
 
 from __future__ import annotations
 
+import bisect
 import json
 import mmap
 import struct
@@ -203,6 +204,7 @@ class HoldSampler:
         default: Any = 0,
     ) -> None:
         self.grid = grid
+        self._times: list[int] = grid.tolist()  # bisect on ints: no numpy call per message
         if default == 0:
             self.out = zeros((len(grid), *shape), dtype)
         else:
@@ -221,13 +223,19 @@ class HoldSampler:
             if stamp < self._stamp:
                 self.out_of_order += 1
                 return
-            self._assign_until(stamp)
+            # Only a message stamped after the next sample time ends the previous message's
+            # hold (most messages of a fast stream do not: they are just remembered).
+            if self._next < len(self._times) and stamp > self._times[self._next]:
+                self._assign_until(stamp)
         else:
-            self._next = int(np.searchsorted(self.grid, stamp, side="left"))
+            self._next = bisect.bisect_left(self._times, stamp)
         self.last_raw, self._stamp = raw, stamp
 
     def _assign_until(self, stamp: int | None) -> None:
-        end = len(self.grid) if stamp is None else int(np.searchsorted(self.grid, stamp, "left"))
+        if stamp is None:
+            end = len(self._times)
+        else:
+            end = bisect.bisect_left(self._times, stamp, self._next)
         if end > self._next and self.last_raw is not None:
             self.out[self._next : end] = self.decode(self.last_raw)
             self._next = end
