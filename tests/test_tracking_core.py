@@ -424,3 +424,61 @@ def test_a_broken_marker_quad_is_left_out_while_tracking(cube):
     assert res.valid and res.marker_ids == [0]
     dp, dr = pose_error(res.T_WhI, T_WhI)
     assert dp < 1e-4 and dr < 0.01
+
+
+def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
+    """While tracking two faces, the fast path (the last pose refined over all corners) is taken
+    and gives the pose of the full candidate search on the same corners; with a single face it
+    is not taken (a wrong planar-ambiguity pose would stay), and the pose recovers from a wrong
+    acquisition within two frames."""
+    from teleimpedance.tracking.tracker import ippe_marker_poses
+
+    for yaw, faces in ((45.0, 2), (0.0, 1)):
+        tracker = CubeTracker(cube, T_WhC, TrackerConfig(filter="none"))
+        calls = {"fast": 0}
+        track = tracker.solver.track
+
+        def counting_track(*args, _track=track, _calls=calls, **kwargs):
+            sol = _track(*args, **kwargs)
+            _calls["fast"] += sol is not None
+            return sol
+
+        tracker.solver.track = counting_track  # type: ignore[method-assign]
+        n = 12
+        for k in range(n):
+            t = k / 30.0
+            R = Rotation.from_euler(
+                "zx", [yaw + 15 * math.sin(2 * t), 8 * math.sin(3 * t)], degrees=True
+            )
+            T_WhI = make_T(R, [0.02 * math.sin(2 * t), 0.08 * math.sin(3 * t), 0.0])
+            res = tracker.process(renderer.render(T_CWh @ T_WhI), CAM.K, CAM.D, t)
+            assert res.valid and len(res.marker_ids) == faces
+            if faces == 2:
+                poses = ippe_marker_poses(res.detections, cube, CAM.K, CAM.D)
+                full = tracker.solver.solve(res.detections, poses, CAM.K, CAM.D, (640, 480))
+                assert full is not None and full.marker_ids == res.marker_ids
+                dp, dr = pose_error(res.T_WhI, T_WhC @ full.T_CI)
+                assert dp < 5e-6 and dr < 5e-3  # 0.005 mm, 0.005 deg
+                assert res.reprojection_error == pytest.approx(full.rms, abs=1e-3)
+            elif k >= 2:
+                dp, dr = pose_error(res.T_WhI, T_WhI)
+                assert dp < 0.002 and dr < 2.0
+        assert calls["fast"] == (n - 1 if faces == 2 else 0)
+
+
+def test_kalman_covariance_step_is_the_matrix_form():
+    """The float-only covariance update equals P = F P F^T + Q, K = P H^T / S, P -= K H P."""
+    from teleimpedance.tracking.filters import _CV1D
+
+    q, r = 8.0, 0.001
+    cv = _CV1D(q, r)
+    P = np.diag([r, 1.0])
+    for dt in (1 / 30, 1 / 30, 0.05, 1e-4, 0.2):
+        F = np.array([[1.0, dt], [0.0, 1.0]])
+        Q = q**2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        P = F @ P @ F.T + Q
+        gain = P[:, 0] / (P[0, 0] + r**2)
+        P = P - np.outer(gain, P[0, :])
+        k0, k1 = cv.step(dt)
+        assert (k0, k1) == pytest.approx(tuple(gain), rel=1e-12)
+        np.testing.assert_allclose(cv.P, P, rtol=1e-10, atol=1e-15)

@@ -237,10 +237,15 @@ class RigidSettings:
 
 @dataclass(frozen=True)
 class RigidSolution:
+    """T_CI, its RMS reprojection error [px], the markers used, and whether a single-face
+    ambiguity was left unresolved; ``sq_residuals``: squared reprojection error of every used
+    corner, marker by marker [px^2] (None when not computed)."""
+
     T_CI: np.ndarray
     rms: float
     marker_ids: list[int]
     ambiguous: bool
+    sq_residuals: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _project(obj_I: np.ndarray, T_CI: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -258,10 +263,24 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
+def _sq_residuals(
+    obj_I: np.ndarray,
+    img: np.ndarray,
+    rvec: np.ndarray,
+    tvec: np.ndarray,
+    K: np.ndarray,
+    D: np.ndarray,
+) -> np.ndarray:
+    """Squared reprojection error of every point [px^2], (N,)."""
+    d = cv2.projectPoints(obj_I, rvec, tvec, K, D)[0].reshape(-1, 2) - img
+    return (d * d).sum(axis=1)
+
+
 def _refine(
     obj_I: np.ndarray, img: np.ndarray, K: np.ndarray, D: np.ndarray, T_CI: np.ndarray
-) -> np.ndarray:
-    """``T_CI`` refined by Levenberg-Marquardt over all corners (the reprojection error in px).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``T_CI`` refined by Levenberg-Marquardt over all corners (the reprojection error in px),
+    as (T_CI, rvec, tvec).
 
     ``solvePnP(SOLVEPNP_ITERATIVE, useExtrinsicGuess)`` stops once the step is negligible;
     ``solvePnPRefineLM`` runs its full iteration count even from a converged start (3-4 times
@@ -271,7 +290,9 @@ def _refine(
     ok, rvec, tvec = cv2.solvePnP(
         obj_I, img, K, D, rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
     )
-    return T_from_rvec_tvec(rvec, tvec) if ok else T_CI
+    if not ok:
+        return T_CI, *rvec_tvec_from_T(T_CI)
+    return T_from_rvec_tvec(rvec, tvec), rvec, tvec
 
 
 def _score_candidates(
@@ -384,10 +405,10 @@ class RigidSolver:
                 used = [i for i, k in zip(used, keep, strict=True) if k]
                 cands = [best.T_CI, *cands]
                 continue
-            proj = _project(obj, best.T_CI, K, D).reshape(-1, 4, 2)
-            per_marker = np.sqrt(
-                np.mean(np.sum((proj - img.reshape(-1, 4, 2)) ** 2, axis=2), axis=1)
-            )
+            sq = best.sq_residuals
+            if sq is None:
+                sq = _sq_residuals(obj, img, *rvec_tvec_from_T(best.T_CI), K, D)
+            per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
             worst = int(np.argmax(per_marker))
             if per_marker[worst] <= self.settings.marker_outlier_px:
                 return best
@@ -406,6 +427,9 @@ class RigidSolver:
 
         Returns None (use :meth:`solve`) unless the refined pose fits every used marker within
         ``track_px`` RMS; markers seen edge-on under the last pose stay out as in :meth:`solve`.
+        Also None with a single usable marker: one square has two poses that fit it (the planar
+        ambiguity), and refining the last pose would keep a wrong one for as long as it still fits
+        within ``track_px``; the full search weighs both.
         """
         s = self.settings
         used = [d.marker_id for d in detections]
@@ -413,18 +437,19 @@ class RigidSolver:
         if not keep.any():
             return None
         used = [i for i, k in zip(used, keep, strict=True) if k]
+        if len(used) < 2:
+            return None
         by_id = {d.marker_id: d for d in detections}
         obj = np.concatenate([self._corners_I[i] for i in used])
         img = np.concatenate([by_id[i].corners for i in used])
-        T = _refine(obj, img, K, D, prior_T_CI)
+        T, rvec, tvec = _refine(obj, img, K, D, prior_T_CI)
         if T[2, 3] <= 0:
             return None
-        proj = _project(obj, T, K, D)
-        sq = np.sum((proj - img) ** 2, axis=1)
+        sq = _sq_residuals(obj, img, rvec, tvec, K, D)
         per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
         if per_marker.max() > s.track_px:
             return None
-        return RigidSolution(T, float(np.sqrt(sq.mean())), sorted(used), False)
+        return RigidSolution(T, float(np.sqrt(sq.mean())), sorted(used), False, sq)
 
     def _best(
         self,
@@ -450,13 +475,16 @@ class RigidSolver:
             picked.append(T)
             if len(picked) >= s.max_candidates:
                 break
-        refined: list[tuple[float, np.ndarray]] = []
+        refined: list[tuple[float, np.ndarray, np.ndarray]] = []  # (RMS, T_CI, sq. residuals)
         for T in picked:
-            T_ref = _refine(obj, img, K, D, T)
-            err = _rms(obj, img, T_ref, K, D)
+            T_ref, rvec, tvec = _refine(obj, img, K, D, T)
+            if T_ref[2, 3] <= 0:
+                continue
+            sq = _sq_residuals(obj, img, rvec, tvec, K, D)
+            err = float(np.sqrt(sq.mean()))
             # Two starts that converged to the same pose are one candidate, not a tie.
-            if math.isfinite(err) and not any(_same_pose(T_ref, P, 1e-3, 1.0) for _, P in refined):
-                refined.append((err, T_ref))
+            if math.isfinite(err) and not any(_same_pose(T_ref, r[1], 1e-3, 1.0) for r in refined):
+                refined.append((err, T_ref, sq))
         if not refined:
             return None
         refined.sort(key=lambda r: r[0])
@@ -464,9 +492,9 @@ class RigidSolver:
         ties = [r for r in refined if r[0] <= best_err * s.ambiguity_ratio + s.ambiguity_px]
         ids = sorted(detected)
         if len(ties) == 1:
-            return RigidSolution(refined[0][1], best_err, ids, False)
+            return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
 
-        def key(r: tuple[float, np.ndarray]) -> tuple[int, float, float]:
+        def key(r: tuple[float, np.ndarray, np.ndarray]) -> tuple[int, float, float]:
             mismatch = self._visibility_mismatch(r[1], detected, K, image_size)
             closeness = pose_error(r[1], prior)[1] if prior is not None else 0.0
             return mismatch, closeness, r[0]
@@ -475,8 +503,8 @@ class RigidSolver:
         order = sorted(range(len(ties)), key=lambda i: keys[i])
         first, second = keys[order[0]], keys[order[1]]
         ambiguous = first[0] == second[0] and prior is None
-        err, T = ties[order[0]]
-        return RigidSolution(T, err, ids, ambiguous)
+        err, T, sq = ties[order[0]]
+        return RigidSolution(T, err, ids, ambiguous, sq)
 
 
 @dataclass(frozen=True)
