@@ -214,7 +214,8 @@ def sequence_speed(args: argparse.Namespace) -> None:
     ts = np.arange(n) / fps
     print(
         f"\nSpeed while tracking: {n} frames of a hand moving at up to ~0.4 m/s and turning, "
-        f"{fps:.0f} fps, single-threaded, fastest of {args.repeats} passes per frame"
+        f"{fps:.0f} fps, single-threaded, fastest of {args.repeats} passes per frame, "
+        f"detector aruco3 {args.aruco3}"
     )
     print(
         f"{'background':<12}{'bare detect [ms]':>18}{'rigid [ms]':>12}{'rigid ratio':>13}"
@@ -229,13 +230,14 @@ def sequence_speed(args: argparse.Namespace) -> None:
             )
             p = [0.05 * np.sin(2.0 * t), 0.12 * np.sin(3.0 * t), 0.06 * np.cos(2.5 * t)]
             frames.append(renderer.render(T_CWh @ make_T(R, p), options=opt))
-        detector = CubeTracker(cube, T_WhC, TrackerConfig()).detector
+        det_settings = DetectorSettings(aruco3=args.aruco3)
+        detector = CubeTracker(cube, T_WhC, TrackerConfig(), det_settings).detector
         bare = np.full(n, np.inf)
         best = {k: np.full(n, np.inf) for k in ("rigid", "paper")}
         for _ in range(args.repeats):
             trackers = {
-                "rigid": CubeTracker(cube, T_WhC, TrackerConfig()),
-                "paper": CubeTracker(cube, T_WhC, TrackerConfig(fusion="paper")),
+                "rigid": CubeTracker(cube, T_WhC, TrackerConfig(), det_settings),
+                "paper": CubeTracker(cube, T_WhC, TrackerConfig(fusion="paper"), det_settings),
             }
             for i, (t, img) in enumerate(zip(ts, frames, strict=True)):
                 t0 = time.perf_counter()
