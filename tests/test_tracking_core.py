@@ -428,9 +428,9 @@ def test_a_broken_marker_quad_is_left_out_while_tracking(cube):
 
 def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
     """While tracking two faces, the fast path (the last pose refined over all corners) is taken
-    and gives the pose of the full candidate search on the same corners; with a single face it
-    is not taken (a wrong planar-ambiguity pose would stay), and the pose recovers from a wrong
-    acquisition within two frames."""
+    and gives the pose of the full candidate search on the same corners. With a single face,
+    acquired in the wrong planar-ambiguity pose, the fast path gives way to the full search once
+    the other pose fits clearly better: the pose is right from the third frame on."""
     from teleimpedance.tracking.tracker import ippe_marker_poses
 
     for yaw, faces in ((45.0, 2), (0.0, 1)):
@@ -463,7 +463,10 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
             elif k >= 2:
                 dp, dr = pose_error(res.T_WhI, T_WhI)
                 assert dp < 0.002 and dr < 2.0
-        assert calls["fast"] == (n - 1 if faces == 2 else 0)
+        if faces == 2:
+            assert calls["fast"] == n - 1  # every frame after the first
+        else:  # mostly, but not on the frame that left the wrong acquired pose
+            assert n - 4 <= calls["fast"] < n - 1
 
 
 def test_kalman_covariance_step_is_the_matrix_form():

@@ -332,6 +332,7 @@ class RigidSolver:
         self.cube = cube
         self.settings = settings or RigidSettings()
         self._corners_I = {i: cube.corners_in_interface(i) for i in cube.ids}
+        self._marker_corners_A = cube.marker_corners()
         self._face_row = {f.marker_id: k for k, f in enumerate(cube.faces)}
         self._face_ids = [f.marker_id for f in cube.faces]
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
@@ -427,9 +428,10 @@ class RigidSolver:
 
         Returns None (use :meth:`solve`) unless the refined pose fits every used marker within
         ``track_px`` RMS; markers seen edge-on under the last pose stay out as in :meth:`solve`.
-        Also None with a single usable marker: one square has two poses that fit it (the planar
-        ambiguity), and refining the last pose would keep a wrong one for as long as it still fits
-        within ``track_px``; the full search weighs both.
+        With a single usable marker (one square has two poses that fit it, the planar
+        ambiguity) the refined pose must also tie with the better of the marker's two IPPE poses
+        (``ambiguity_ratio``, ``ambiguity_px``); otherwise refining the last pose would keep a
+        wrong one for as long as it still fits within ``track_px``.
         """
         s = self.settings
         used = [d.marker_id for d in detections]
@@ -437,8 +439,6 @@ class RigidSolver:
         if not keep.any():
             return None
         used = [i for i, k in zip(used, keep, strict=True) if k]
-        if len(used) < 2:
-            return None
         by_id = {d.marker_id: d for d in detections}
         obj = np.concatenate([self._corners_I[i] for i in used])
         img = np.concatenate([by_id[i].corners for i in used])
@@ -449,7 +449,16 @@ class RigidSolver:
         per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
         if per_marker.max() > s.track_px:
             return None
-        return RigidSolution(T, float(np.sqrt(sq.mean())), sorted(used), False, sq)
+        rms = float(np.sqrt(sq.mean()))
+        if len(used) == 1:
+            n, _, _, errs = cv2.solvePnPGeneric(
+                self._marker_corners_A, img, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
+            )
+            if n == 0 or errs is None:
+                return None
+            if rms > float(np.min(errs)) * s.ambiguity_ratio + s.ambiguity_px:
+                return None
+        return RigidSolution(T, rms, sorted(used), False, sq)
 
     def _best(
         self,
