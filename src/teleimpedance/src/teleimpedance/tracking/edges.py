@@ -20,6 +20,12 @@ _NEXT = np.array([1, 2, 3, 0])
 _PREV = np.array([3, 0, 1, 2])
 _UNIT = np.linspace(-1.0, 1.0, 17)  # profile samples across an edge, in units of its half-length
 _OUTWARD = np.array([1.0, -1.0])
+# Profile levels as one matrix product: the mean of the first three samples (dark, inside the
+# border), of the last three (bright, outside) and half-way between them.
+_LEVELS = np.zeros((len(_UNIT), 3))
+_LEVELS[:3, 0] = 1.0 / 3.0
+_LEVELS[-3:, 1] = 1.0 / 3.0
+_LEVELS[:, 2] = (_LEVELS[:, 0] + _LEVELS[:, 1]) / 2.0
 
 
 def refine_corners_by_edges(
@@ -102,10 +108,9 @@ def refine_markers_by_edges(
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     ).astype(np.float64)  # (rows, steps)
-    lo = prof[:, :3].sum(axis=1) / 3.0
-    hi = prof[:, -3:].sum(axis=1) / 3.0
-    mid = (lo + hi) / 2.0
-    idx = np.argmax(prof >= mid[:, None], axis=1)  # first crossing from dark to bright
+    levels = prof @ _LEVELS  # (rows, 3): dark end, bright end, half-way
+    lo, hi, mid = levels[:, 0], levels[:, 1], levels[:, 2]
+    idx = np.argmax(prof >= levels[:, 2:], axis=1)  # first crossing from dark to bright
     ok = (hi - lo > 20.0) & (idx > 0)
     i1 = np.maximum(idx, 1)
     flat = prof.ravel()
@@ -119,8 +124,8 @@ def refine_markers_by_edges(
     w = ok.reshape(m, 4, samples, 1).astype(np.float64)
     cnt = w.sum(axis=2)[..., 0]  # (M, 4)
     mean = (e * w).sum(axis=2) / np.maximum(cnt, 1.0)[..., None]
-    q = (e - mean[:, :, None, :]) * w
-    cov = np.einsum("mksi,mksj->mkij", q, q)  # (M, 4, 2, 2) scatter matrices
+    q = ((e - mean[:, :, None, :]) * w).reshape(m * 4, samples, 2)
+    cov = (q.transpose(0, 2, 1) @ q).reshape(m, 4, 2, 2)  # scatter matrices
     ang = 0.5 * np.arctan2(2.0 * cov[..., 0, 1], cov[..., 0, 0] - cov[..., 1, 1])
     dx, dy = np.cos(ang), np.sin(ang)
     # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
