@@ -143,3 +143,33 @@ def test_one_process_with_the_writer_thread_keeps_order_and_reports_failures(
             for i in range(len(t)):
                 np.testing.assert_array_equal(img[i], synth.image(int(k[i]), 16, 12))
     assert not (tmp_path / "out" / "d.npz").exists()
+
+
+@pytest.mark.parametrize("fmt", ["npz", "hdf5"])
+def test_export_image_downscale_keeps_every_nth_pixel(tmp_path: Path, fmt: str) -> None:
+    from teleimpedance.export import cli, synth
+
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    stamps = synth.write_bag(bags / "a.bag", 0.5, synth.default_streams(100.0), image_size=(16, 12))
+    out = tmp_path / "out"
+    args = [str(bags), "-o", str(out), "--no-progress", "-q", "--format", fmt]
+    assert cli.main([*args, "--image-downscale", "0"]) == 2
+    assert cli.main([*args, "--image-downscale", "3"]) == 0
+    index = json.loads((out / "index.json").read_text())
+    assert index["settings"]["image_downscale"] == 3
+    if fmt == "npz":
+        with np.load(out / "a.npz") as z:
+            t, img = z["time"], z["obs/images/wrist"]
+            meta = json.loads(str(z["__meta__"]))
+        assert meta["export_image_downscale"] == 3
+    else:
+        import h5py
+
+        with h5py.File(out / "dataset.hdf5", "r") as f:
+            t, img = f["data/demo_0/time"][()], f["data/demo_0/obs/wrist_image"][()]
+    assert img.shape == (len(t), 4, 6, 3)  # rows 0 3 6 9 of 12, columns 0 3 ... 15 of 16
+    cam = stamps["/robot/wrist_camera/image_raw"]
+    k = np.searchsorted(cam, t, side="right") - 1
+    for i in range(len(t)):
+        np.testing.assert_array_equal(img[i], synth.image(int(k[i]), 16, 12)[::3, ::3])

@@ -89,13 +89,22 @@ def _write(demo: Demo, out_dir: Path, part_dir: Path | None, fmt: str, compress:
 
 
 def _convert(
-    bag: Path, name: str, rate: float, clock: str, images: bool, progress_queue: Any
+    bag: Path, name: str, rate: float, clock: str, images: int, progress_queue: Any
 ) -> Demo:
+    """``images``: 0 = no images, else keep every ``images``-th row and column."""
+
     def progress(n: int) -> None:
         if progress_queue is not None:
             progress_queue.put(n)
 
-    demo = convert(bag, rate_hz=rate, clock=clock, images=images, progress=progress)
+    demo = convert(
+        bag,
+        rate_hz=rate,
+        clock=clock,
+        images=images > 0,
+        progress=progress,
+        image_downscale=max(1, images),
+    )
     demo.name = name
     return demo
 
@@ -108,7 +117,7 @@ def _job(
     fmt: str,
     rate: float,
     clock: str,
-    images: bool,
+    images: int,
     compress: bool,
     progress_queue: Any,
 ) -> dict[str, Any]:
@@ -154,6 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="time base: header stamps (default) or bag receive times",
     )
     p.add_argument("--no-images", action="store_true", help="leave the camera images out")
+    p.add_argument(
+        "--image-downscale",
+        type=int,
+        default=1,
+        metavar="N",
+        help="keep every N-th image row and column (default 1: as recorded)",
+    )
     p.add_argument("--compress", action="store_true", help="npz: np.savez_compressed")
     p.add_argument(
         "--valid-fraction", type=float, default=0.1, help="hdf5: share of demos in mask/valid"
@@ -184,8 +200,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(levelname)s: %(message)s",
         stream=sys.stderr,
     )
-    if args.jobs < 1 or args.rate <= 0 or not 0 <= args.valid_fraction < 1:
-        print("error: --jobs >= 1, --rate > 0 and 0 <= --valid-fraction < 1", file=sys.stderr)
+    if (
+        args.jobs < 1
+        or args.rate <= 0
+        or not 0 <= args.valid_fraction < 1
+        or args.image_downscale < 1
+    ):
+        print(
+            "error: --jobs >= 1, --rate > 0, --image-downscale >= 1 and 0 <= --valid-fraction < 1",
+            file=sys.stderr,
+        )
         return 2
     bags = find_bags(args.inputs)
     if not bags:
@@ -208,7 +232,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         for d in demos:
             for w in d["warnings"]:
                 LOG.warning(w)
-        settings = {"rate_hz": args.rate, "clock": args.clock, "format": args.format}
+        settings = {
+            "rate_hz": args.rate,
+            "clock": args.clock,
+            "format": args.format,
+            "image_downscale": args.image_downscale,
+        }
         if args.format == "hdf5" and demos:
             parts = [Path(d["file"]) for d in demos]
             hdf5_names = merge_hdf5(parts, out / HDF5_NAME, ENV_ARGS, args.valid_fraction)
@@ -235,7 +264,8 @@ def _run(
     total = None if args.no_progress else _message_total(bags)
     bag_bar = tqdm(total=len(bags), unit="bag", desc="bags", disable=show, file=sys.stderr)
     msg_bar = tqdm(total=total, unit="msg", desc="messages", disable=show, file=sys.stderr)
-    common = (args.format, args.rate, args.clock, not args.no_images, args.compress)
+    images = 0 if args.no_images else args.image_downscale
+    common = (args.format, args.rate, args.clock, images, args.compress)
     results: list[dict[str, Any]] = [{} for _ in bags]
     try:
         if args.jobs == 1 or len(bags) == 1:

@@ -397,6 +397,7 @@ def convert(
     clock: str = "header",
     images: bool = True,
     progress: ProgressFn | None = None,
+    image_downscale: int = 1,
 ) -> Demo:
     """Convert one bag into a demonstration on a fixed-rate grid.
 
@@ -409,6 +410,8 @@ def convert(
             ``"receive"`` (the bag's receive times).
         images: Export the camera images (``obs/images/*``).
         progress: Called with the number of messages read since the last call.
+        image_downscale: Keep every n-th row and column of the images (1: as recorded; the
+            recorder's own ``image_downscale`` is applied before, so the factors multiply).
 
     Returns:
         The demonstration.
@@ -418,6 +421,8 @@ def convert(
     """
     if rate_hz <= 0 or not np.isfinite(rate_hz):
         raise ConvertError(f"rate must be positive, got {rate_hz}")
+    if int(image_downscale) != image_downscale or image_downscale < 1:
+        raise ConvertError(f"image downscale must be an integer >= 1, got {image_downscale}")
     if clock not in ("header", "receive"):
         raise ConvertError(f"clock must be 'header' or 'receive', got {clock!r}")
     bag = Path(bag)
@@ -429,7 +434,9 @@ def convert(
         raise ConvertError(f"{bag}: unreadable bag ({type(err).__name__}: {err})") from None
     with source:
         try:
-            return _convert_open(source, bag, rate_hz, clock, images, progress)
+            return _convert_open(
+                source, bag, rate_hz, clock, images, progress, int(image_downscale)
+            )
         except ConvertError:
             raise
         except Exception as err:
@@ -476,6 +483,7 @@ def _convert_open(
     clock: str,
     images: bool,
     progress: ProgressFn | None,
+    stride: int = 1,
 ) -> Demo:
     warnings = list(source.warnings)
     chosen: dict[str, BagConnection] = {}
@@ -541,18 +549,22 @@ def _convert_open(
         msgtype = conn.msgtype
         if role in ("static", "wrist"):
             first = edges[role][0][1]
-            reference = _image(deserialize(first, msgtype), bag.name)
+            reference = _image(deserialize(first, msgtype), bag.name)[::stride, ::stride]
             shape = reference.shape
-            fast = _image_raw(first, bag.name)
+            fast = _image_raw(first, bag.name)[::stride, ::stride]
             if fast.shape == shape and np.array_equal(fast, reference):
                 # The standard layout (checked on the first frame against rosbags' own
                 # deserialisation): read the pixels in place, no message objects.
+                def raw_image(raw: bytes) -> np.ndarray:
+                    return _image_raw(raw, bag.name)[::stride, ::stride]
+
                 samplers[conn.id] = (
                     role,
-                    HoldSampler(grid, shape, dtype, lambda raw: _image_raw(raw, bag.name)),
+                    HoldSampler(grid, shape, dtype, raw_image),
                     stamp_of[role],
                 )
                 continue
+            extract = lambda m: _image(m, bag.name)[::stride, ::stride]  # noqa: E731
 
         def decode(raw: bytes, extract: Any = extract, msgtype: str = msgtype) -> Any:
             return extract(deserialize(raw, msgtype))
@@ -646,6 +658,7 @@ def _convert_open(
         source_bag=bag.name,
         rate_hz=rate_hz,
         clock=clock,
+        export_image_downscale=stride,
         recovered=source.recovered,
         topics={chosen[r].topic: smp.count for r, smp, _ in samplers.values()},
         t_start_ns=int(grid[0]),
