@@ -81,7 +81,14 @@ def main() -> None:
         help="camera WxH in the bags (default 160x120: the recorder's default image_downscale 2 "
         "of the 320x240 sim cameras; 320x240 = full resolution)",
     )
+    p.add_argument(
+        "--export-downscale",
+        type=int,
+        default=1,
+        help="teleimpedance-export --image-downscale for every export (default 1)",
+    )
     args = p.parse_args()
+    ds = ("--image-downscale", str(args.export_downscale))
     w, h = (int(v) for v in args.image_size.split("x"))
     work = Path(tempfile.mkdtemp(prefix="export_bench_", dir=args.dir))
     try:
@@ -98,7 +105,8 @@ def main() -> None:
         per_hour = 60 / args.minutes
         print(
             f"synthesised {args.bags} bags, {args.minutes:.1f} min, {w}x{h} images, "
-            f"{size / 1e9:.2f} GB ({size / 1e9 * per_hour:.1f} GB per hour) in "
+            f"{size / 1e9:.2f} GB ({size / 1e9 * per_hour:.1f} GB per hour), export "
+            f"--image-downscale {args.export_downscale}, in "
             f"{time.perf_counter() - t:.1f} s; load average {os.getloadavg()[0]:.1f}"
         )
         os.sync()  # the bags on disk, so that no phase below pays for their writeback
@@ -117,7 +125,7 @@ def main() -> None:
                     n = read_all(bags)
                     pair["b"] = time.perf_counter() - t
                 else:
-                    pair["e"], pair["s"], out_size = _export(work, work / "out1")
+                    pair["e"], pair["s"], out_size = _export(work, work / "out1", *ds)
             base.append(pair["b"])
             one.append(pair["e"])
             one_sync.append(pair["s"])
@@ -141,7 +149,7 @@ def main() -> None:
         )
         shm = Path("/dev/shm")
         if shm.is_dir() and shutil.disk_usage(shm).free > 2 * out_size:
-            e, _, _ = _export(work, Path(tempfile.mkdtemp(prefix="export_bench_", dir=shm)))
+            e, _, _ = _export(work, Path(tempfile.mkdtemp(prefix="export_bench_", dir=shm)), *ds)
             print(
                 f"export npz --jobs 1 into RAM (tmpfs, no disk): {e:.2f} s; RATIO {base[-1] / e:.2f}"
             )
@@ -151,7 +159,7 @@ def main() -> None:
             f"export --no-images --jobs 1: {noimg:.2f} s; RATIO (no images) = {base[-1] / noimg:.2f}"
         )
 
-        two, two_sync, _ = _export(work, work / "out2", "--jobs", "2")
+        two, two_sync, _ = _export(work, work / "out2", "--jobs", "2", *ds)
         hour_bytes = out_size * per_hour
         print(
             f"export npz --jobs 2: {two:.2f} s ({two_sync:.2f} s synced) for "
