@@ -173,3 +173,67 @@ def test_export_image_downscale_keeps_every_nth_pixel(tmp_path: Path, fmt: str) 
     k = np.searchsorted(cam, t, side="right") - 1
     for i in range(len(t)):
         np.testing.assert_array_equal(img[i], synth.image(int(k[i]), 16, 12)[::3, ::3])
+
+
+def test_hdf5_from_one_process_equals_the_merged_parts(tmp_path: Path) -> None:
+    """--jobs 1 writes demos straight into dataset.hdf5; --jobs 2 merges part files: same file."""
+    import h5py
+
+    from teleimpedance.export import cli, synth
+
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    for i, name in enumerate(("a", "c", "d")):
+        synth.write_bag(
+            bags / f"{name}.bag",
+            0.4 + 0.1 * i,
+            synth.default_streams(100.0),
+            t0_ns=synth.T0_NS + i * 10**9,
+            image_size=(16, 12),
+            metadata={"success": name != "c"},
+        )
+    (bags / "b.bag").write_bytes(b"not a bag")
+    outs = {}
+    for jobs in ("1", "2"):
+        outs[jobs] = tmp_path / f"j{jobs}"
+        args = [str(bags), "-o", str(outs[jobs]), "--no-progress", "-q", "--format", "hdf5"]
+        assert cli.main([*args, "--jobs", jobs, "--valid-fraction", "0.34"]) == 1  # b failed
+        assert sorted(p.name for p in outs[jobs].iterdir()) == ["dataset.hdf5", "index.json"]
+
+    def content(path: Path) -> dict:
+        items: dict = {}
+        with h5py.File(path, "r") as f:
+
+            def visit(name: str, obj) -> None:
+                attrs = {k: v for k, v in obj.attrs.items() if k != "date"}
+                if isinstance(obj, h5py.Dataset):
+                    items[name] = (obj[()], obj.chunks, attrs)
+                else:
+                    items[name] = (None, None, attrs)
+
+            f.visititems(visit)
+            items["/"] = (None, None, {k: v for k, v in f["data"].attrs.items() if k != "date"})
+        return items
+
+    one, two = content(outs["1"] / "dataset.hdf5"), content(outs["2"] / "dataset.hdf5")
+    assert one.keys() == two.keys()
+    assert {k for k in one if k.count("/") == 1 and k.startswith("data/")} == {
+        "data/demo_0", "data/demo_1", "data/demo_2"
+    }  # fmt: skip
+    for key in one:
+        a, b = one[key], two[key]
+        if a[0] is None:
+            assert b[0] is None, key
+        else:
+            np.testing.assert_array_equal(a[0], b[0], err_msg=key)
+        assert a[1] == b[1], key  # images chunked one frame per chunk in both
+        assert a[2].keys() == b[2].keys(), key
+        for k in a[2]:
+            np.testing.assert_array_equal(a[2][k], b[2][k], err_msg=f"{key} {k}")
+    assert one["data/demo_1/obs/static_image"][1] == (1, 12, 16, 3)
+    assert [x.decode() for x in one["mask/valid"][0]] == [x.decode() for x in two["mask/valid"][0]]
+    index = json.loads((outs["1"] / "index.json").read_text())
+    assert [d["file"] for d in index["demos"]] == [
+        "dataset.hdf5:data/demo_0", "dataset.hdf5:data/demo_1", "dataset.hdf5:data/demo_2"
+    ]  # fmt: skip
+    assert [Path(f["source_bag"]).name for f in index["failed"]] == ["b.bag"]

@@ -27,6 +27,7 @@ from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, conve
 from teleimpedance.export.writers import (
     HDF5_NAME,
     INDEX_NAME,
+    Hdf5Dataset,
     merge_hdf5,
     summary,
     write_hdf5_demo,
@@ -76,8 +77,17 @@ def _message_total(bags: Sequence[Path]) -> int | None:
     return total
 
 
-def _write(demo: Demo, out_dir: Path, part_dir: Path | None, fmt: str, compress: bool) -> dict:
+def _write(
+    demo: Demo,
+    out_dir: Path,
+    part_dir: Path | None,
+    fmt: str,
+    compress: bool,
+    dataset: Hdf5Dataset | None = None,
+) -> dict[str, Any]:
     """Write one converted demonstration; returns its index entry."""
+    if dataset is not None:
+        return summary(demo, f"{HDF5_NAME}:data/{dataset.add(demo)}")
     if fmt == "npz":
         file = write_npz(demo, out_dir, compress=compress).name
     else:
@@ -222,9 +232,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {target} exists (use --force to overwrite)", file=sys.stderr)
         return 2
     names = _unique_names(bags)
-    part_dir = Path(tempfile.mkdtemp(prefix=".parts-", dir=out)) if args.format == "hdf5" else None
+    # HDF5 from one process: demos go straight into the dataset file; from several: per-demo
+    # part files merged (copied) into it at the end.
+    sequential = args.jobs == 1 or len(bags) == 1
+    direct = Hdf5Dataset(out / HDF5_NAME) if args.format == "hdf5" and sequential else None
+    part_dir = None
+    if args.format == "hdf5" and direct is None:
+        part_dir = Path(tempfile.mkdtemp(prefix=".parts-", dir=out))
     try:
-        results = _run(args, bags, names, out, part_dir)
+        results = _run(args, bags, names, out, part_dir, direct)
         demos = [r for r in results if "error" not in r]
         failed = [r for r in results if "error" in r]
         for r in failed:
@@ -238,13 +254,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             "format": args.format,
             "image_downscale": args.image_downscale,
         }
-        if args.format == "hdf5" and demos:
+        if direct is not None:
+            if demos:
+                direct.finish(ENV_ARGS, args.valid_fraction)
+            direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
+        elif args.format == "hdf5" and demos:
             parts = [Path(d["file"]) for d in demos]
             hdf5_names = merge_hdf5(parts, out / HDF5_NAME, ENV_ARGS, args.valid_fraction)
             for d, n in zip(demos, hdf5_names, strict=True):
                 d["file"] = f"{HDF5_NAME}:data/{n}"
         write_index(out, demos, failed, settings)
     finally:
+        if direct is not None:
+            direct.abort()
         if part_dir is not None:
             shutil.rmtree(part_dir, ignore_errors=True)
     LOG.info("%d of %d bags converted into %s", len(demos), len(bags), out)
@@ -257,6 +279,7 @@ def _run(
     names: list[str],
     out: Path,
     part_dir: Path | None,
+    direct: Hdf5Dataset | None = None,
 ) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
@@ -286,7 +309,7 @@ def _run(
                         bag_bar.update(1)
                         writing = None
                     if demo is not None:
-                        fut = writer.submit(_write, demo, out, part_dir, fmt, compress)
+                        fut = writer.submit(_write, demo, out, part_dir, fmt, compress, direct)
                         writing = (i, fut)
                         del demo
                     else:

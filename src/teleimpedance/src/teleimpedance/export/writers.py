@@ -137,36 +137,43 @@ def write_hdf5_demo(demo: Demo, path: Path) -> None:
     """Write one demonstration as a robomimic ``demo`` group in its own file (group ``demo``)."""
     import h5py
 
-    a = demo.arrays
     with h5py.File(path, "w") as f:
-        g = f.create_group("demo")
-        for key, value in a.items():
-            if key == "success":
-                continue
-            if key.startswith("obs/"):
-                name = "obs/" + hdf5_obs_name(key)
-                if value.ndim == 4:
-                    g.create_dataset(name, data=value, chunks=(1, *value.shape[1:]))
-                else:
-                    g.create_dataset(name, data=value)
-            elif key.startswith("actions/"):
-                g.create_dataset("action_dict/" + key.removeprefix("actions/"), data=value)
+        write_hdf5_group(demo, f.create_group("demo"))
+
+
+def write_hdf5_group(demo: Demo, g: Any) -> None:
+    """Write one demonstration into the (empty) h5py group ``g`` (robomimic layout).
+
+    Images are chunked one frame per chunk, the way they are read for training.
+    """
+    a = demo.arrays
+    for key, value in a.items():
+        if key == "success":
+            continue
+        if key.startswith("obs/"):
+            name = "obs/" + hdf5_obs_name(key)
+            if value.ndim == 4:
+                g.create_dataset(name, data=value, chunks=(1, *value.shape[1:]))
             else:
-                g.create_dataset(key, data=value)
-        n = demo.num_samples
-        g.create_dataset(
-            "actions", data=np.concatenate([a["actions/vices"], a["actions/gripper"][:, None]], 1)
-        )
-        rewards = a["task/success"].astype(np.float64) if "task/success" in a else np.zeros(n)
-        g.create_dataset("rewards", data=rewards)
-        dones = np.zeros(n, dtype=np.uint8)
-        if n:
-            dones[-1] = 1
-        g.create_dataset("dones", data=dones)
-        g.attrs["num_samples"] = n
-        g.attrs["source_bag"] = str(demo.source)
-        g.attrs["success"] = bool(a["success"])
-        g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
+                g.create_dataset(name, data=value)
+        elif key.startswith("actions/"):
+            g.create_dataset("action_dict/" + key.removeprefix("actions/"), data=value)
+        else:
+            g.create_dataset(key, data=value)
+    n = demo.num_samples
+    g.create_dataset(
+        "actions", data=np.concatenate([a["actions/vices"], a["actions/gripper"][:, None]], 1)
+    )
+    rewards = a["task/success"].astype(np.float64) if "task/success" in a else np.zeros(n)
+    g.create_dataset("rewards", data=rewards)
+    dones = np.zeros(n, dtype=np.uint8)
+    if n:
+        dones[-1] = 1
+    g.create_dataset("dones", data=dones)
+    g.attrs["num_samples"] = n
+    g.attrs["source_bag"] = str(demo.source)
+    g.attrs["success"] = bool(a["success"])
+    g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
 
 
 def split(
@@ -179,6 +186,17 @@ def split(
     valid = sorted((names[i] for i in perm[:n_valid]), key=names.index)
     train = [x for x in names if x not in set(valid)]
     return train, valid
+
+
+def _finish_hdf5(f: Any, names: list[str], total: int, env_args: dict[str, Any], vf: float) -> None:
+    data = f["data"]
+    data.attrs["total"] = total
+    data.attrs["env_args"] = json.dumps(env_args)
+    data.attrs["date"] = datetime.date.today().isoformat()
+    data.attrs["export_version"] = EXPORT_VERSION
+    train, valid = split(names, vf)
+    f.create_dataset("mask/train", data=np.array(train, dtype="S"))
+    f.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
 
 
 def merge_hdf5(
@@ -208,12 +226,51 @@ def merge_hdf5(
                 src.copy(src["demo"], data, name=name)
                 total += int(src["demo"].attrs["num_samples"])
             names.append(name)
-        data.attrs["total"] = total
-        data.attrs["env_args"] = json.dumps(env_args)
-        data.attrs["date"] = datetime.date.today().isoformat()
-        data.attrs["export_version"] = EXPORT_VERSION
-        train, valid = split(names, valid_fraction)
-        f.create_dataset("mask/train", data=np.array(train, dtype="S"))
-        f.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
+        _finish_hdf5(f, names, total, env_args, valid_fraction)
     tmp.replace(out)
     return names
+
+
+class Hdf5Dataset:
+    """A robomimic file written demo by demo in one process (no part files, no copy).
+
+    ``add`` writes ``data/demo_<i>`` straight into ``.<name>.part`` next to ``out``; ``finish``
+    adds the file attributes and masks and renames it to ``out``; ``abort`` removes it. The
+    result is the file :func:`merge_hdf5` makes from part files (used by parallel exports).
+    """
+
+    def __init__(self, out: Path) -> None:
+        import h5py
+
+        self.out = out
+        self.tmp = out.with_name(f".{out.name}.part")
+        self.file = h5py.File(self.tmp, "w")
+        self.file.create_group("data")
+        self.names: list[str] = []
+        self.total = 0
+
+    def add(self, demo: Demo) -> str:
+        """Write one demonstration; returns its group name (``demo_<i>``)."""
+        name = f"demo_{len(self.names)}"
+        group = self.file["data"].create_group(name)
+        try:
+            write_hdf5_group(demo, group)
+        except Exception:
+            del self.file["data"][name]  # a failed demo leaves no half-written group
+            raise
+        self.names.append(name)
+        self.total += demo.num_samples
+        return name
+
+    def finish(self, env_args: dict[str, Any], valid_fraction: float) -> list[str]:
+        """Complete and rename the file; returns the demo names."""
+        _finish_hdf5(self.file, self.names, self.total, env_args, valid_fraction)
+        self.file.close()
+        self.tmp.replace(self.out)
+        return self.names
+
+    def abort(self) -> None:
+        """Close and delete the unfinished file."""
+        if self.file.id.valid:
+            self.file.close()
+        self.tmp.unlink(missing_ok=True)
