@@ -68,7 +68,10 @@ def gray_from_msg(msg: Image) -> np.ndarray:
     return img if code is None else cv2.cvtColor(img, code)
 
 
-def _transform_msg(T: np.ndarray, parent: str, child: str, stamp: rospy.Time) -> TransformStamped:
+def _transform_msg(
+    T: np.ndarray, parent: str, child: str, stamp: rospy.Time, q: np.ndarray | None = None
+) -> TransformStamped:
+    """T as a TransformStamped; ``q``: T's quaternion (x, y, z, w) when already computed."""
     msg = TransformStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = parent
@@ -76,7 +79,8 @@ def _transform_msg(T: np.ndarray, parent: str, child: str, stamp: rospy.Time) ->
     msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = (
         float(v) for v in T[:3, 3]
     )
-    q = Rotation.from_matrix(T[:3, :3]).as_quat()
+    if q is None:
+        q = Rotation.from_matrix(T[:3, :3]).as_quat()
     r = msg.transform.rotation
     r.x, r.y, r.z, r.w = (float(v) for v in q)
     return msg
@@ -217,7 +221,7 @@ class ArucoTrackerNode:
             self.pub_pose.publish(self.pose_msg)
             if self.tf is not None:
                 self.tf.sendTransform(
-                    _transform_msg(T, self.world_frame, self.interface_frame, stamp)
+                    _transform_msg(T, self.world_frame, self.interface_frame, stamp, q)
                 )
         self.pub_status.publish(status)
         if self.pub_debug.get_num_connections() > 0:
