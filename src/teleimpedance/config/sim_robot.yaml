@@ -5,9 +5,9 @@
 real_time: false          # true: pace the simulation to the wall clock; false: as fast as possible
 real_time_factor: 1.0     # with real_time: sim seconds per wall second [1]
 seed: -1                  # start-pose randomisation seed; -1 = nominal poses from `scene`, >= 0 = random
-publish_rate: 200.0       # joint_states, robot/ee_pose, robot/wrench [Hz, sim time]
+publish_rate: 100.0       # joint_states, robot/ee_pose, robot/wrench [Hz, sim time]
 objects_rate: 50.0        # sim/objects, sim/task and the peg/hole TF [Hz, sim time]
-clock_period: 0.002       # /clock is published every this much sim time [s] (>= time_step)
+clock_period: 0.005       # /clock is published every this much sim time [s] (>= time_step)
 robot_description_param: robot_description  # where the URDF (file:// mesh paths) is stored [param name]
 publisher_queue_size: 0   # rospy queue_size of the publishers; 0 = synchronous (no writer threads) [msgs]
 

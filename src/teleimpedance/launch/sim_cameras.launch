@@ -17,7 +17,7 @@
   <group if="$(arg enabled)">
     <node unless="$(arg split)" name="sim_cameras" pkg="teleimpedance" type="sim_cameras"
           output="screen">
-      <!-- The node runs on message stamps only: keep rospy's 500 Hz /clock subscription (under
+      <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>
@@ -29,7 +29,7 @@
     </node>
     <group if="$(arg split)">
       <node name="sim_cameras_static" pkg="teleimpedance" type="sim_cameras" output="screen">
-        <!-- The node runs on message stamps only: keep rospy's 500 Hz /clock subscription (under
+        <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>
@@ -41,7 +41,7 @@
         <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
       </node>
       <node name="sim_cameras_wrist" pkg="teleimpedance" type="sim_cameras" output="screen">
-        <!-- The node runs on message stamps only: keep rospy's 500 Hz /clock subscription (under
+        <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>

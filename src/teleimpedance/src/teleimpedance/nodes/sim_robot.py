@@ -25,9 +25,9 @@ NODE_DEFAULTS: dict[str, Any] = {
     "real_time": False,
     "real_time_factor": 1.0,
     "seed": -1,
-    "publish_rate": 200.0,
+    "publish_rate": 100.0,
     "objects_rate": 50.0,
-    "clock_period": 0.002,
+    "clock_period": 0.005,
     "robot_description_param": "robot_description",
     "base_frame": "panda_link0",
     "publish_object_tf": True,
@@ -83,8 +83,8 @@ class SimRobotNode:
 
     Parameters (config/sim_robot.yaml has all of them with units; missing ones take its values):
         ~real_time (bool, false), ~real_time_factor (float, 1), ~seed (int, -1 = nominal poses),
-        ~publish_rate (float, Hz, 200), ~objects_rate (float, Hz, 50),
-        ~clock_period (float, s, 0.002),
+        ~publish_rate (float, Hz, 100), ~objects_rate (float, Hz, 50),
+        ~clock_period (float, s, 0.005),
         ~robot_description_param (str, robot_description), ~base_frame (str, panda_link0),
         ~publish_object_tf (bool, true), ~publisher_queue_size (int, 0 = synchronous publishing),
         ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
