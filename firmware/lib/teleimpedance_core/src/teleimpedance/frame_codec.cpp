@@ -7,23 +7,25 @@ namespace teleimpedance {
 size_t encodeFrame(uint16_t topic_id, const uint8_t* payload, size_t length, uint8_t* out,
                    size_t cap) {
   if (length > 0xFFFF || cap < kFrameOverhead || length > cap - kFrameOverhead) return 0;
+  if (length > 0) std::memmove(out + 7, payload, length);
+  return frameInPlace(topic_id, out, length);
+}
+
+size_t frameInPlace(uint16_t topic_id, uint8_t* frame, size_t length) {
   const uint8_t len_lo = static_cast<uint8_t>(length & 0xFF);
   const uint8_t len_hi = static_cast<uint8_t>(length >> 8);
   const uint8_t id_lo = static_cast<uint8_t>(topic_id & 0xFF);
   const uint8_t id_hi = static_cast<uint8_t>(topic_id >> 8);
-  out[0] = kSyncFlag;
-  out[1] = kProtocolV2;
-  out[2] = len_lo;
-  out[3] = len_hi;
-  out[4] = static_cast<uint8_t>(255 - ((len_lo + len_hi) % 256));
-  out[5] = id_lo;
-  out[6] = id_hi;
+  frame[0] = kSyncFlag;
+  frame[1] = kProtocolV2;
+  frame[2] = len_lo;
+  frame[3] = len_hi;
+  frame[4] = static_cast<uint8_t>(255 - ((len_lo + len_hi) % 256));
+  frame[5] = id_lo;
+  frame[6] = id_hi;
   unsigned sum = id_lo + id_hi;
-  for (size_t i = 0; i < length; ++i) {
-    out[7 + i] = payload[i];
-    sum += payload[i];
-  }
-  out[7 + length] = static_cast<uint8_t>(255 - (sum % 256));
+  for (size_t i = 0; i < length; ++i) sum += frame[7 + i];
+  frame[7 + length] = static_cast<uint8_t>(255 - (sum % 256));
   return length + kFrameOverhead;
 }
 

@@ -17,6 +17,11 @@ constexpr size_t kFrameOverhead = 8;  // bytes around the payload
 /// (then nothing valid was written) or the payload exceeds the 16-bit length field.
 size_t encodeFrame(uint16_t topic_id, const uint8_t* payload, size_t length, uint8_t* out, size_t cap);
 
+/// Frames a payload already serialised at `frame + 7` (`length` bytes, the buffer holds at least
+/// `length + kFrameOverhead`): writes the header before it and the checksum after it. Returns the
+/// frame size. Callers check the 16-bit length limit.
+size_t frameInPlace(uint16_t topic_id, uint8_t* frame, size_t length);
+
 /// Counters of what the parser saw [frames or bytes].
 struct ParserStats {
   uint32_t frames = 0;            // valid frames delivered

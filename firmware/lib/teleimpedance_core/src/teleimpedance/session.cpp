@@ -39,21 +39,7 @@ rosmsg::Time DeviceSession::now() {
 
 bool DeviceSession::sendInPlace(uint16_t id, size_t n) {
   // The payload is already at out_ + 7: add the header and the checksum around it.
-  const uint8_t len_lo = static_cast<uint8_t>(n & 0xFF);
-  const uint8_t len_hi = static_cast<uint8_t>(n >> 8);
-  const uint8_t id_lo = static_cast<uint8_t>(id & 0xFF);
-  const uint8_t id_hi = static_cast<uint8_t>(id >> 8);
-  out_[0] = kSyncFlag;
-  out_[1] = kProtocolV2;
-  out_[2] = len_lo;
-  out_[3] = len_hi;
-  out_[4] = static_cast<uint8_t>(255 - ((len_lo + len_hi) % 256));
-  out_[5] = id_lo;
-  out_[6] = id_hi;
-  unsigned sum = id_lo + id_hi;
-  for (size_t i = 0; i < n; ++i) sum += out_[7 + i];
-  out_[7 + n] = static_cast<uint8_t>(255 - (sum % 256));
-  if (!hw_.write(out_, n + kFrameOverhead)) {
+  if (!hw_.write(out_, frameInPlace(id, out_, n))) {
     ++stats_.write_errors;
     return false;
   }
