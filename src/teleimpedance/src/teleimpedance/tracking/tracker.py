@@ -105,18 +105,19 @@ def detect_markers(
     corners, ids, _ = detector.detectMarkers(gray)
     if ids is None or len(ids) == 0:
         return [], 0
+    # One conversion for all markers; contour areas only when an id is seen twice.
+    all_c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     best: dict[int, Detection] = {}
-    for c, i in zip(corners, ids.ravel(), strict=True):
-        marker_id = int(i)
+    for k, marker_id in enumerate(ids.ravel().tolist()):
         if cube.face(marker_id) is None:
             continue
-        det = Detection(marker_id, np.asarray(c, dtype=np.float64).reshape(4, 2))
+        det = Detection(marker_id, all_c[k])
         old = best.get(marker_id)
         if old is None or cv2.contourArea(det.corners.astype(np.float32)) > cv2.contourArea(
             old.corners.astype(np.float32)
         ):
             best[marker_id] = det
-    return sorted(best.values(), key=lambda d: d.marker_id), int(len(ids))
+    return [best[i] for i in sorted(best)], len(ids)
 
 
 @dataclass(frozen=True)
@@ -337,6 +338,17 @@ class RigidSolver:
         self._face_ids = [f.marker_id for f in cube.faces]
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
         self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
+        self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
+
+    def _object_points(self, ids: tuple[int, ...]) -> np.ndarray:
+        """The corners of the markers ``ids`` in the interface frame, stacked, (4 N, 3) [m]
+        (cached per id combination: the same few recur frame after frame)."""
+        obj = self._obj_cache.get(ids)
+        if obj is None:
+            obj = np.concatenate([self._corners_I[i] for i in ids])
+            obj.setflags(write=False)
+            self._obj_cache[ids] = obj
+        return obj
 
     def face_alphas(self, T_CI: np.ndarray, ids: list[int] | None = None) -> np.ndarray:
         """alpha = cos(view angle) of the faces ``ids`` (all faces, cube order, when None) under
@@ -434,14 +446,13 @@ class RigidSolver:
         wrong one for as long as it still fits within ``track_px``.
         """
         s = self.settings
-        used = [d.marker_id for d in detections]
-        keep = self.face_alphas(prior_T_CI, used) >= s.min_alpha
-        if not keep.any():
+        ids = [d.marker_id for d in detections]
+        keep = (self.face_alphas(prior_T_CI, ids) >= s.min_alpha).tolist()
+        if not any(keep):
             return None
-        used = [i for i, k in zip(used, keep, strict=True) if k]
-        by_id = {d.marker_id: d for d in detections}
-        obj = np.concatenate([self._corners_I[i] for i in used])
-        img = np.concatenate([by_id[i].corners for i in used])
+        used = [i for i, k in zip(ids, keep, strict=True) if k]
+        obj = self._object_points(tuple(used))
+        img = np.concatenate([d.corners for d, k in zip(detections, keep, strict=True) if k])
         T, rvec, tvec = _refine(obj, img, K, D, prior_T_CI)
         if T[2, 3] <= 0:
             return None
