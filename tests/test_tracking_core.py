@@ -23,6 +23,7 @@ from teleimpedance.tracking.tracker import (
     PAPER_ALPHA_THRESHOLD,
     CubeTracker,
     MarkerPose,
+    RigidSolver,
     TrackerConfig,
     fuse_paper,
     marker_alpha,
@@ -120,6 +121,19 @@ def test_paper_alpha_is_the_cosine_of_the_view_angle(cube):
     p, ez = T[:3, 3], T[:3, 2]
     assert marker_alpha(T) == pytest.approx(float(-ez @ p / np.linalg.norm(p)))
     assert PAPER_ALPHA_THRESHOLD == pytest.approx(math.cos(math.radians(50.0)))
+
+
+def test_face_alpha_list_is_the_vectorised_face_alphas(cube):
+    """The plain-float per-frame alphas equal the matrix form on random poses (to 1e-12)."""
+    solver = RigidSolver(cube)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        T = make_T(Rotation.random(random_state=rng), rng.uniform([-0.2, -0.2, 0.3], [0.2, 0.2, 1]))
+        full = solver.face_alphas(T)
+        ids = [int(i) for i in rng.permutation(cube.ids)[: rng.integers(1, 4)]]
+        rows = [cube.ids.index(i) for i in ids]
+        np.testing.assert_allclose(solver.face_alpha_list(T, ids), full[rows], atol=1e-12)
+        np.testing.assert_allclose(solver.face_alphas(T, ids), full[rows], atol=1e-12)
 
 
 def test_paper_fusion_matches_the_equations(cube):

@@ -334,11 +334,13 @@ class RigidSolver:
         self.settings = settings or RigidSettings()
         self._corners_I = {i: cube.corners_in_interface(i) for i in cube.ids}
         self._marker_corners_A = cube.marker_corners()
-        self._face_row = {f.marker_id: k for k, f in enumerate(cube.faces)}
         self._face_ids = [f.marker_id for f in cube.faces]
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
         self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
         self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
+        self._face_geom = {
+            f.marker_id: (*f.T_IA[:3, 3].tolist(), *f.T_IA[:3, 2].tolist()) for f in cube.faces
+        }
 
     def _object_points(self, ids: tuple[int, ...]) -> np.ndarray:
         """The corners of the markers ``ids`` in the interface frame, stacked, (4 N, 3) [m]
@@ -350,13 +352,33 @@ class RigidSolver:
             self._obj_cache[ids] = obj
         return obj
 
+    def face_alpha_list(self, T_CI: np.ndarray, ids: list[int]) -> list[float]:
+        """:meth:`face_alphas` of the faces ``ids`` as a list, in plain float arithmetic (the
+        per-frame path: for the 1-3 faces in view numpy's per-call cost is larger than the
+        arithmetic; same values to a few ulp)."""
+        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_CI[:3].tolist()
+        out = []
+        for i in ids:
+            cx, cy, cz, nx, ny, nz = self._face_geom[i]
+            x = r00 * cx + r01 * cy + r02 * cz + tx
+            y = r10 * cx + r11 * cy + r12 * cz + ty
+            z = r20 * cx + r21 * cy + r22 * cz + tz
+            dot = (
+                (r00 * nx + r01 * ny + r02 * nz) * x
+                + (r10 * nx + r11 * ny + r12 * nz) * y
+                + (r20 * nx + r21 * ny + r22 * nz) * z
+            )
+            out.append(-dot / math.sqrt(x * x + y * y + z * z))
+        return out
+
     def face_alphas(self, T_CI: np.ndarray, ids: list[int] | None = None) -> np.ndarray:
         """alpha = cos(view angle) of the faces ``ids`` (all faces, cube order, when None) under
         the pose T_CI: the cosine between the view ray to the face centre and -normal [1]."""
-        rows = slice(None) if ids is None else [self._face_row[i] for i in ids]
+        if ids is not None:
+            return np.array(self.face_alpha_list(T_CI, ids))
         R = T_CI[:3, :3]
-        c = self._centres_I[rows] @ R.T + T_CI[:3, 3]
-        n = self._normals_I[rows] @ R.T
+        c = self._centres_I @ R.T + T_CI[:3, 3]
+        n = self._normals_I @ R.T
         return -(n * c).sum(axis=1) / np.sqrt((c * c).sum(axis=1))
 
     def _visibility_mismatch(
@@ -447,7 +469,7 @@ class RigidSolver:
         """
         s = self.settings
         ids = [d.marker_id for d in detections]
-        keep = (self.face_alphas(prior_T_CI, ids) >= s.min_alpha).tolist()
+        keep = [a >= s.min_alpha for a in self.face_alpha_list(prior_T_CI, ids)]
         if not any(keep):
             return None
         used = [i for i, k in zip(ids, keep, strict=True) if k]
@@ -757,16 +779,15 @@ class CubeTracker:
         if self._last_t is not None and t - self._last_t > c.filter_reset_gap:
             self.filter.reset()
         self._last_T_WhI, self._last_t = T_WhI, t
-        alphas = np.maximum(self.solver.face_alphas(sol.T_CI, sol.marker_ids), 0.0)
-        weights = (
-            alphas / alphas.sum() if alphas.sum() > 0 else np.full(len(alphas), 1 / len(alphas))
-        )
+        alphas = [max(a, 0.0) for a in self.solver.face_alpha_list(sol.T_CI, sol.marker_ids)]
+        total = sum(alphas)
+        weights = [a / total for a in alphas] if total > 0 else [1 / len(alphas)] * len(alphas)
         return TrackResult(
             True,
             self.filter.update(T_WhI, t),
             T_WhI,
             marker_ids=sol.marker_ids,
-            weights=[float(w) for w in weights],
+            weights=weights,
             reprojection_error=sol.rms,
             ambiguous=sol.ambiguous,
         )
