@@ -136,6 +136,17 @@ def test_face_alpha_list_is_the_vectorised_face_alphas(cube):
         np.testing.assert_allclose(solver.face_alphas(T, ids), full[rows], atol=1e-12)
 
 
+def test_pose_error_matches_scipy_on_random_pairs():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        A = make_T(Rotation.random(random_state=rng), rng.normal(size=3))
+        B = make_T(Rotation.random(random_state=rng), rng.normal(size=3))
+        dp, dr = pose_error(A, B)
+        assert dp == pytest.approx(np.linalg.norm(A[:3, 3] - B[:3, 3]), abs=1e-12)
+        ref = Rotation.from_matrix(A[:3, :3] @ B[:3, :3].T).magnitude()
+        assert dr == pytest.approx(math.degrees(ref), abs=1e-5)
+
+
 def test_paper_fusion_matches_the_equations(cube):
     """Three markers at 0, 40 and 60 deg: the 60 deg one (alpha 0.5) is cut by cos 50 deg; the
     others are combined with normalised weights alpha_i / sum(alpha), the weighted mean of

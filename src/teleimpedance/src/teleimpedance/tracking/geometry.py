@@ -103,9 +103,26 @@ def look_at(
 def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
     """Position error [m] and rotation error [deg] between two poses in the same frame.
 
-    The angle of R_est R_true^T comes from its trace (cos = (tr - 1) / 2), cheap enough for the
-    per-frame path.
+    The angle of R_est R_true^T comes from its trace (cos = (tr - 1) / 2); plain float
+    arithmetic (on the per-frame path numpy's per-call cost exceeds the arithmetic).
     """
-    dp = float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3]))
-    c = (float(np.sum(T_est[:3, :3] * T_true[:3, :3])) - 1.0) / 2.0
+    (a00, a01, a02, ax), (a10, a11, a12, ay), (a20, a21, a22, az) = np.asarray(T_est, dtype=float)[
+        :3
+    ].tolist()
+    (b00, b01, b02, bx), (b10, b11, b12, by), (b20, b21, b22, bz) = np.asarray(T_true, dtype=float)[
+        :3
+    ].tolist()
+    dp = math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2)
+    tr = (
+        a00 * b00
+        + a01 * b01
+        + a02 * b02
+        + a10 * b10
+        + a11 * b11
+        + a12 * b12
+        + a20 * b20
+        + a21 * b21
+        + a22 * b22
+    )
+    c = (tr - 1.0) / 2.0
     return dp, math.degrees(math.acos(min(1.0, max(-1.0, c))))

@@ -479,10 +479,10 @@ class RigidSolver:
         if T[2, 3] <= 0:
             return None
         sq = _sq_residuals(obj, img, rvec, tvec, K, D)
-        per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
-        if per_marker.max() > s.track_px:
+        # Every marker's mean squared error within track_px^2 (no square roots, no np.mean).
+        if float(sq.reshape(-1, 4).sum(axis=1).max()) > 4.0 * s.track_px * s.track_px:
             return None
-        rms = float(np.sqrt(sq.mean()))
+        rms = math.sqrt(float(sq.sum()) / len(sq))
         if len(used) == 1:
             n, _, _, errs = cv2.solvePnPGeneric(
                 self._marker_corners_A, img, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
