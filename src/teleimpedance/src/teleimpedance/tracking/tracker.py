@@ -161,8 +161,8 @@ def ippe_marker_poses(
         if n == 0:
             continue
         sols = tuple(T_from_rvec_tvec(r, t) for r, t in zip(rvecs, tvecs, strict=True))
-        errors = tuple(float(e) for e in np.ravel(errs)) if errs is not None else (0.0,) * n
-        order = np.argsort(errors)
+        errors = tuple(np.ravel(errs).tolist()) if errs is not None else (0.0,) * n
+        order = sorted(range(n), key=errors.__getitem__)  # stable, like argsort on 1-2 items
         sols = tuple(sols[i] for i in order)
         errors = tuple(errors[i] for i in order)
         out.append(MarkerPose(det.marker_id, sols, errors, marker_alpha(sols[0])))
@@ -313,10 +313,12 @@ def _score_candidates(
     Ts = np.asarray(cands)
     Pc = obj_I @ Ts[:, :3, :3].transpose(0, 2, 1) + Ts[:, None, :3, 3]
     z = Pc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = Pc[..., :2] / z[..., None] - img_n[None]
-        rms = np.sqrt(np.mean(np.sum(d * d, axis=2), axis=1)) * float(K[0, 0])
-    rms[np.any(z <= 1e-6, axis=1) | ~np.isfinite(rms)] = np.inf
+    behind = z <= 1e-6
+    # Points behind the camera are divided by 1 (their candidate is set to inf below): no
+    # division by zero, and no np.errstate context (its Python cost is paid every frame).
+    d = Pc[..., :2] / np.where(behind, 1.0, z)[..., None] - img_n[None]
+    rms = np.sqrt(np.sum(d * d, axis=(1, 2)) / len(obj_I)) * float(K[0, 0])
+    rms[behind.any(axis=1) | ~np.isfinite(rms)] = np.inf
     order = np.argsort(rms, kind="stable")
     return [(float(rms[k]), int(k)) for k in order]
 
