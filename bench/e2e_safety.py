@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from teleimpedance.demo import Launch, free_port, ros_env, wait_master, workspace_root
+from teleimpedance.demo import start_scripted_session, wait_master, workspace_root
 
 ROOT = workspace_root()
 NODES = ROOT / "src" / "teleimpedance" / "nodes"
@@ -131,28 +131,19 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    port = free_port()
     log_dir = ROOT / "build" / "e2e_safety"
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_env(port, log_dir / "ros_home")
-    launch = Launch(
+    launch = start_scripted_session(
         [
-            "-p",
-            str(port),
-            str(ROOT / "launch" / "sim.launch"),
-            "operator:=scripted",
             "record:=false",
             "gui:=false",
             "cameras:=false",
             f"seed:={args.seed}",
-            f"m5_port:={free_port()}",
         ],
-        env,
         log_dir / "roslaunch.log",
+        log_dir / "ros_home",
     )
-    import os
-
-    os.environ.update({k: env[k] for k in ("ROS_MASTER_URI", "ROS_HOSTNAME", "ROS_HOME")})
+    env = launch.env
     restarted = None
     result: dict = {}
     try:

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from teleimpedance.demo import Launch, free_port, ros_env, wait_master, workspace_root
+from teleimpedance.demo import start_scripted_session, wait_master, workspace_root
 
 ROOT = workspace_root()
 TICK = os.sysconf("SC_CLK_TCK")
@@ -59,26 +59,19 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="wall seconds to sample")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    port = free_port()
     log_dir = ROOT / "build" / "e2e_session"
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_env(port, log_dir / "ros_home")
-    launch = Launch(
+    launch = start_scripted_session(
         [
-            "-p",
-            str(port),
-            str(ROOT / "launch" / "sim.launch"),
-            "operator:=scripted",
             "record:=true",
             "gui:=true",
             f"seed:={args.seed}",
-            f"m5_port:={free_port()}",
             f"output_dir:={log_dir / 'bags'}",
         ],
-        env,
         log_dir / "roslaunch.log",
+        log_dir / "ros_home",
     )
-    os.environ.update({k: env[k] for k in ("ROS_MASTER_URI", "ROS_HOSTNAME", "ROS_HOME")})
+    env = launch.env
     try:
         wait_master(env["ROS_MASTER_URI"], 30.0)
         import rospy

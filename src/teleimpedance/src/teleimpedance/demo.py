@@ -70,6 +70,7 @@ class Launch:
     """``roslaunch`` as a subprocess in its own session, with its own master port and log file."""
 
     def __init__(self, args: list[str], env: dict[str, str], log: Path) -> None:
+        self.env = env
         self.log_path = log
         self._log = open(log, "wb")
         self.process = subprocess.Popen(
@@ -125,6 +126,28 @@ def wait_master(uri: str, timeout: float) -> None:
         except Exception:
             time.sleep(0.2)
     raise TimeoutError(f"no ROS master at {uri} after {timeout} s")
+
+
+def start_scripted_session(launch_args: Sequence[str], log: Path, ros_home: Path) -> Launch:
+    """``launch/sim.launch`` with the scripted operator, on a free master port and a free M5 port.
+
+    Also points this process at that master (ROS_MASTER_URI etc.), so it can init a rospy node
+    once :func:`wait_master` returns. ``launch.env`` is the environment of the launch.
+    """
+    port = free_port()
+    env = ros_env(port, ros_home)
+    args = [
+        "-p",
+        str(port),
+        str(workspace_root() / "launch" / "sim.launch"),
+        "operator:=scripted",
+        f"m5_port:={free_port()}",
+        *launch_args,
+    ]
+    launch = Launch(args, env, log)
+    os.environ.update({k: env[k] for k in ("ROS_MASTER_URI", "ROS_HOSTNAME", "ROS_HOME")})
+    os.environ.pop("ROS_IP", None)
+    return launch
 
 
 def subscribe(watch: Watch) -> list[Any]:
@@ -214,27 +237,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag_dir.mkdir(exist_ok=True)
     ros_home = root / "build" / "demo_ros_home"
     ros_home.mkdir(parents=True, exist_ok=True)
-    port = free_port()
-    env = ros_env(port, ros_home)
     launch_args = [
-        "-p",
-        str(port),
-        str(root / "launch" / "sim.launch"),
-        "operator:=scripted",
         "record:=true",
         "gui:=true",
         f"rviz:={'true' if args.rviz else 'false'}",
         f"seed:={args.seed}",
-        f"m5_port:={free_port()}",
         f"output_dir:={bag_dir}",
         *args.launch_arg,
     ]
+    launch = start_scripted_session(launch_args, run_dir / "roslaunch.log", ros_home)
+    env = launch.env
     print(
-        f"demo: roslaunch sim.launch (master port {port}, seed {args.seed}); log {run_dir / 'roslaunch.log'}"
+        f"demo: roslaunch sim.launch (master {env['ROS_MASTER_URI']}, seed {args.seed}); "
+        f"log {run_dir / 'roslaunch.log'}"
     )
-    launch = Launch(launch_args, env, run_dir / "roslaunch.log")
-    os.environ.update({k: env[k] for k in ("ROS_MASTER_URI", "ROS_HOSTNAME", "ROS_HOME")})
-    os.environ.pop("ROS_IP", None)
     watch = Watch()
     ok = False
     why = ""
