@@ -101,6 +101,9 @@ cmd_build() {
     catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=OFF \
       -DCMAKE_BUILD_TYPE=Release >"$ROOT/build.log" 2>&1 || { tail -40 "$ROOT/build.log" >&2; exit 1; }
   )
+  # Compile the tracker's numba kernels into their on-disk cache now, not at a node's first frame.
+  log "compiling the tracker's kernels"
+  "$VENV/bin/python" -c 'import teleimpedance.tracking.tracker' || exit 1
   touch "$stamp"
 }
 

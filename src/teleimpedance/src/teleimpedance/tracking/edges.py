@@ -7,65 +7,160 @@ at each sample the grey profile across the edge is read (bilinear), the edge poi
 profile crosses half-way between its dark (inside) and bright (outside) ends, and a line is fitted
 through the edge points; neighbouring lines intersect at the corners. Under any symmetric blur the
 half-way crossing of a step edge is unbiased.
+
+The fit runs on every frame, so it is compiled with numba (ahead of the first frame, cached on
+disk): a few hundred profile samples are cheap arithmetic, and as numpy array operations they
+cost ~60 calls of per-call overhead (~0.2 ms a frame, more than the rest of the fusion).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
+import math
 
-import cv2
+import numba as nb
 import numpy as np
 
-_NEXT = np.array([1, 2, 3, 0])
-_PREV = np.array([3, 0, 1, 2])
-_UNIT = np.linspace(-1.0, 1.0, 17)  # profile samples across an edge, in units of its half-length
-_OUTWARD = np.array([1.0, -1.0])
-# Profile levels as one matrix product: the mean of the first three samples (dark, inside the
-# border), of the last three (bright, outside) and half-way between them.
-_LEVELS = np.zeros((len(_UNIT), 3))
-_LEVELS[:3, 0] = 1.0 / 3.0
-_LEVELS[-3:, 1] = 1.0 / 3.0
-_LEVELS[:, 2] = (_LEVELS[:, 0] + _LEVELS[:, 1]) / 2.0
+PROFILE_STEPS = 17  # samples across an edge, from -half to +half
+LEVEL_SAMPLES = 3  # samples at each end of a profile that give its dark and bright levels
+MIN_CONTRAST = 20.0  # a profile with less grey-level range holds no edge [grey levels]
+
+# Compiled for these types at import (or loaded from numba's cache), not at the first frame:
+# read-only "any layout" arrays also take writable and strided ones (a ROS image buffer).
+_IMAGE = nb.types.Array(nb.uint8, 2, "A", readonly=True)
+_CORNERS = nb.types.Array(nb.float64, 3, "A", readonly=True)
 
 
-def refine_corners_by_edges(
+@nb.njit(cache=True, nogil=True)
+def _bilinear(gray: np.ndarray, x: float, y: float) -> float:
+    """The grey level at (x, y) [px], bilinear, with the border replicated (as cv2.remap)."""
+    h, w = gray.shape
+    x = min(max(x, 0.0), w - 1.0)
+    y = min(max(y, 0.0), h - 1.0)
+    x0 = min(int(x), w - 2) if w > 1 else 0
+    y0 = min(int(y), h - 2) if h > 1 else 0
+    fx = x - x0
+    fy = y - y0
+    x1 = min(x0 + 1, w - 1)
+    y1 = min(y0 + 1, h - 1)
+    top = gray[y0, x0] * (1.0 - fx) + gray[y0, x1] * fx
+    bottom = gray[y1, x0] * (1.0 - fx) + gray[y1, x1] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
+@nb.njit(
+    nb.float64[:, :, ::1](_IMAGE, _CORNERS, nb.int64, nb.float64, nb.float64, nb.float64),
+    cache=True,
+    nogil=True,
+)
+def _refine(
     gray: np.ndarray,
     corners: np.ndarray,
-    samples: int = 10,
-    margin: float = 0.2,
-    max_shift: float = 4.0,
-    min_side: float = 12.0,
+    samples: int,
+    margin: float,
+    max_shift: float,
+    min_side: float,
 ) -> np.ndarray:
-    """Refine one marker's four corners (OpenCV order: clockwise in the image).
-
-    Args:
-        gray: the grey uint8 image.
-        corners: (4, 2) corners [px] from the detector.
-        samples: edge points per side.
-        margin: fraction of each side left out at both ends (near the corners).
-        max_shift: a corner moving more than this [px] keeps its original position.
-        min_side: markers with a side shorter than this [px] (far or seen edge-on) are returned
-            unchanged: their border cells are too thin for a clean profile.
-
-    Returns:
-        (4, 2) float64 corners [px].
-    """
-    c = np.asarray(corners, dtype=np.float64).reshape(1, 4, 2)
-    return refine_markers_by_edges(gray, c, samples, margin, max_shift, min_side)[0]
-
-
-@lru_cache(maxsize=8)
-def _sample_params(samples: int, margin: float) -> np.ndarray:
-    """Positions of the edge samples along a side, as fractions of its length, (S, 1)."""
-    return np.linspace(margin, 1.0 - margin, samples)[:, None]
-
-
-@lru_cache(maxsize=8)
-def _grid(samples: int, margin: float) -> np.ndarray:
-    """(S * steps, 3) rows (1, t, u): t along a side, u across it (units of the half-length)."""
-    t = np.repeat(np.linspace(margin, 1.0 - margin, samples), len(_UNIT))
-    u = np.tile(_UNIT, samples)
-    return np.column_stack([np.ones_like(t), t, u])
+    m = corners.shape[0]
+    out = corners.copy()
+    profile = np.empty(PROFILE_STEPS)
+    du = 2.0 / (PROFILE_STEPS - 1)
+    # Per side: fitted line (point, unit direction) and whether it could be fitted.
+    line = np.empty((4, 4))
+    fitted = np.zeros(4, dtype=np.bool_)
+    edge = np.empty((samples, 2))
+    side = np.empty(4)
+    for k in range(m):
+        c = corners[k]
+        for i in range(4):
+            j = (i + 1) % 4
+            side[i] = math.hypot(c[j, 0] - c[i, 0], c[j, 1] - c[i, 1])
+        if min(side[0], side[1], side[2], side[3]) < min_side:
+            continue  # border cells too thin for a clean profile: the detector's corners stay
+        for i in range(4):
+            j = (i + 1) % 4
+            vx = c[j, 0] - c[i, 0]
+            vy = c[j, 1] - c[i, 1]
+            length = max(side[i], 1e-9)
+            # Outward normal (d_y, -d_x) of a side of the clockwise (image) corner order.
+            nx = vy / length
+            ny = -vx / length
+            # Profile half-length: well inside the one-cell black border and the white margin
+            # outside it, whose thickness follows the length of the neighbouring sides.
+            half = min(max(min(side[(i + 3) % 4], side[j]) / 12.0, 1.0), 4.0)
+            count = 0
+            for s in range(samples):
+                t = margin + (1.0 - 2.0 * margin) * s / max(samples - 1, 1)
+                bx = c[i, 0] + t * vx
+                by = c[i, 1] + t * vy
+                for q in range(PROFILE_STEPS):
+                    u = (-1.0 + q * du) * half
+                    profile[q] = _bilinear(gray, bx + u * nx, by + u * ny)
+                dark = 0.0
+                bright = 0.0
+                for q in range(LEVEL_SAMPLES):
+                    dark += profile[q]
+                    bright += profile[PROFILE_STEPS - 1 - q]
+                dark /= LEVEL_SAMPLES
+                bright /= LEVEL_SAMPLES
+                if bright - dark <= MIN_CONTRAST:
+                    continue
+                mid = 0.5 * (dark + bright)
+                first = 0  # the first sample at or above half-way, from the dark end
+                while first < PROFILE_STEPS and profile[first] < mid:
+                    first += 1
+                if first == 0 or first == PROFILE_STEPS:
+                    continue
+                v0 = profile[first - 1]
+                v1 = profile[first]
+                frac = (mid - v0) / max(v1 - v0, 1e-9) if v1 > v0 else 0.5
+                offset = half * (-1.0 + (first - 1 + frac) * du)
+                edge[count, 0] = bx + offset * nx
+                edge[count, 1] = by + offset * ny
+                count += 1
+            fitted[i] = count >= 3
+            if not fitted[i]:
+                continue
+            # Total-least-squares line: the centroid and the scatter matrix's main axis.
+            mx = 0.0
+            my = 0.0
+            for s in range(count):
+                mx += edge[s, 0]
+                my += edge[s, 1]
+            mx /= count
+            my /= count
+            sxx = 0.0
+            syy = 0.0
+            sxy = 0.0
+            for s in range(count):
+                ex = edge[s, 0] - mx
+                ey = edge[s, 1] - my
+                sxx += ex * ex
+                syy += ey * ey
+                sxy += ex * ey
+            angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+            line[i, 0] = mx
+            line[i, 1] = my
+            line[i, 2] = math.cos(angle)
+            line[i, 3] = math.sin(angle)
+        # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
+        for i in range(4):
+            p = (i + 3) % 4
+            if not (fitted[i] and fitted[p]):
+                continue
+            d1x, d1y = line[p, 2], line[p, 3]
+            d2x, d2y = line[i, 2], line[i, 3]
+            det = d1y * d2x - d1x * d2y
+            if abs(det) < 1e-6:
+                continue
+            rx = line[i, 0] - line[p, 0]
+            ry = line[i, 1] - line[p, 1]
+            s1 = (ry * d2x - rx * d2y) / det
+            x = line[p, 0] + s1 * d1x
+            y = line[p, 1] + s1 * d1y
+            if math.hypot(x - c[i, 0], y - c[i, 1]) <= max_shift:
+                out[k, i, 0] = x
+                out[k, i, 1] = y
+    return out
 
 
 def refine_markers_by_edges(
@@ -76,71 +171,29 @@ def refine_markers_by_edges(
     max_shift: float = 4.0,
     min_side: float = 12.0,
 ) -> np.ndarray:
-    """:func:`refine_corners_by_edges` for M markers at once: (M, 4, 2) in, (M, 4, 2) out.
+    """Refine the four corners (OpenCV order: clockwise in the image) of M markers.
 
-    Written for the per-frame path: every step works on all markers, sides and samples at once
-    (a few dozen numpy calls per frame, whatever the number of markers).
+    Args:
+        gray: the grey uint8 image.
+        corners: (M, 4, 2) corners [px] from the detector.
+        samples: edge points per side.
+        margin: fraction of each side left out at both ends (near the corners).
+        max_shift: a corner moving more than this [px] keeps its original position.
+        min_side: markers with a side shorter than this [px] (far or seen edge-on) are returned
+            unchanged: their border cells are too thin for a clean profile.
+
+    Returns:
+        (M, 4, 2) float64 corners [px]; a corner whose two sides could not be fitted (too
+        little contrast) keeps its position.
     """
+    if gray.ndim != 2 or gray.dtype != np.uint8:
+        raise ValueError(f"gray must be a 2-D uint8 image, got {gray.dtype} {gray.shape}")
+    if samples < 3:
+        raise ValueError(f"samples must be at least 3 (a line fit), got {samples}")
     c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
-    m = c.shape[0]
-    if m == 0:
-        return c.copy()
-    vec = c[:, _NEXT] - c
-    side = np.hypot(vec[..., 0], vec[..., 1])  # (M, 4)
-    d = vec / np.maximum(side, 1e-9)[..., None]
-    n = d[..., ::-1] * _OUTWARD  # outward normal (d_y, -d_x) for clockwise corners
-    # Profile half-length per side: well inside the one-cell black border and the white margin
-    # outside it, whose thickness across a side follows the length of the neighbouring sides.
-    half = np.minimum(np.maximum(np.minimum(side[:, _PREV], side[:, _NEXT]) / 12.0, 1.0), 4.0)
-    steps = len(_UNIT)
-    # Every profile point is corner + t * side vector + u * half * normal: one matrix product of
-    # the constant (t, u) grid with the per-side (corner, side vector, scaled normal) rows.
-    basis = np.empty((m, 4, 3, 2))
-    basis[:, :, 0] = c
-    basis[:, :, 1] = vec
-    basis[:, :, 2] = n * half[..., None]
-    rows = m * 4 * samples
-    pts = _grid(samples, margin) @ basis.reshape(m * 4, 3, 2)  # (M * 4, S * steps, 2)
-    prof = cv2.remap(
-        gray,
-        pts.reshape(rows, steps, 2).astype(np.float32),
-        None,
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    ).astype(np.float64)  # (rows, steps)
-    levels = prof @ _LEVELS  # (rows, 3): dark end, bright end, half-way
-    lo, hi, mid = levels[:, 0], levels[:, 1], levels[:, 2]
-    idx = np.argmax(prof >= levels[:, 2:], axis=1)  # first crossing from dark to bright
-    ok = (hi - lo > 20.0) & (idx > 0)
-    i1 = np.maximum(idx, 1)
-    flat = prof.ravel()
-    at = np.arange(0, rows * steps, steps) + i1
-    v0, v1 = flat[at - 1], flat[at]
-    frac = np.where(v1 > v0, (mid - v0) / np.maximum(v1 - v0, 1e-9), 0.5)
-    o = half[:, :, None] * (_UNIT[i1 - 1] + frac * (_UNIT[1] - _UNIT[0])).reshape(m, 4, samples)
-    base = c[:, :, None, :] + vec[:, :, None, :] * _sample_params(samples, margin)  # (M,4,S,2)
-    e = base + n[:, :, None, :] * o[..., None]  # (M, 4, S, 2) edge points
-    # Weighted total-least-squares line per side (weights 0/1 from ok).
-    w = ok.reshape(m, 4, samples, 1).astype(np.float64)
-    cnt = w.sum(axis=2)[..., 0]  # (M, 4)
-    mean = (e * w).sum(axis=2) / np.maximum(cnt, 1.0)[..., None]
-    q = ((e - mean[:, :, None, :]) * w).reshape(m * 4, samples, 2)
-    cov = (q.transpose(0, 2, 1) @ q).reshape(m, 4, 2, 2)  # scatter matrices
-    ang = 0.5 * np.arctan2(2.0 * cov[..., 0, 1], cov[..., 0, 0] - cov[..., 1, 1])
-    dx, dy = np.cos(ang), np.sin(ang)
-    # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
-    d1x, d1y = dx[:, _PREV], dy[:, _PREV]
-    p1 = mean[:, _PREV]
-    rhs = mean - p1
-    det = d1y * dx - d1x * dy
-    bad_det = np.abs(det) < 1e-6
-    s1 = (rhs[..., 1] * dx - rhs[..., 0] * dy) / np.where(bad_det, 1.0, det)
-    new = np.empty_like(c)
-    new[..., 0] = p1[..., 0] + s1 * d1x
-    new[..., 1] = p1[..., 1] + s1 * d1y
-    moved = new - c
-    fit = cnt >= 3
-    use = fit & fit[:, _PREV] & ~bad_det
-    use &= np.hypot(moved[..., 0], moved[..., 1]) <= max_shift
-    use &= (side.min(axis=1) >= min_side)[:, None]
-    return np.where(use[..., None], new, c)
+    return _refine(gray, c, int(samples), float(margin), float(max_shift), float(min_side))
+
+
+def refine_corners_by_edges(gray: np.ndarray, corners: np.ndarray, **kwargs: float) -> np.ndarray:
+    """:func:`refine_markers_by_edges` for one marker: (4, 2) in, (4, 2) out."""
+    return refine_markers_by_edges(gray, np.reshape(corners, (1, 4, 2)), **kwargs)[0]

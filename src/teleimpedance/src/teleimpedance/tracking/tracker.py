@@ -29,14 +29,23 @@ from teleimpedance.tracking.cube import CubeModel
 from teleimpedance.tracking.edges import refine_markers_by_edges
 from teleimpedance.tracking.filters import PoseFilter, make_filter
 from teleimpedance.tracking.geometry import (
-    T_from_rvec_tvec,
     invert_T,
     make_T,
     pose_error,
     rvec_tvec_from_T,
+    transforms_from_rvecs_tvecs,
+)
+from teleimpedance.tracking.pnp import (
+    MAX_ITERATIONS,
+    candidate_rms,
+    refine_pose,
+    squared_residuals,
+    undistort_points,
 )
 
 PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
+_IDENTITY = np.eye(4)
+_IDENTITY.setflags(write=False)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -153,19 +162,28 @@ def ippe_marker_poses(
 ) -> list[MarkerPose]:
     """Both IPPE_SQUARE solutions of every detected marker."""
     obj = cube.marker_corners()
-    out = []
+    found: list[tuple[int, list[float]]] = []
+    rvecs, tvecs = [], []
     for det in detections:
-        n, rvecs, tvecs, errs = cv2.solvePnPGeneric(
+        n, rv, tv, errs = cv2.solvePnPGeneric(
             obj, det.corners, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
         )
         if n == 0:
             continue
-        sols = tuple(T_from_rvec_tvec(r, t) for r, t in zip(rvecs, tvecs, strict=True))
-        errors = tuple(np.ravel(errs).tolist()) if errs is not None else (0.0,) * n
+        errors = np.ravel(errs).tolist() if errs is not None else [0.0] * n
         order = sorted(range(n), key=errors.__getitem__)  # stable, like argsort on 1-2 items
-        sols = tuple(sols[i] for i in order)
-        errors = tuple(errors[i] for i in order)
-        out.append(MarkerPose(det.marker_id, sols, errors, marker_alpha(sols[0])))
+        found.append((det.marker_id, [errors[i] for i in order]))
+        rvecs.extend(rv[i] for i in order)
+        tvecs.extend(tv[i] for i in order)
+    if not found:
+        return []
+    # All solutions converted at once, and every marker's alpha from its first one.
+    Ts = transforms_from_rvecs_tvecs(np.array(rvecs), np.array(tvecs))
+    out, k = [], 0
+    for marker_id, errors in found:
+        n = len(errors)
+        out.append(MarkerPose(marker_id, tuple(Ts[k : k + n]), tuple(errors), marker_alpha(Ts[k])))
+        k += n
     return out
 
 
@@ -264,63 +282,16 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
-def _sq_residuals(
-    obj_I: np.ndarray,
-    img: np.ndarray,
-    rvec: np.ndarray,
-    tvec: np.ndarray,
-    K: np.ndarray,
-    D: np.ndarray,
-) -> np.ndarray:
-    """Squared reprojection error of every point [px^2], (N,)."""
-    d = cv2.projectPoints(obj_I, rvec, tvec, K, D)[0].reshape(-1, 2) - img
-    return (d * d).sum(axis=1)
-
-
-def _refine(
-    obj_I: np.ndarray, img: np.ndarray, K: np.ndarray, D: np.ndarray, T_CI: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``T_CI`` refined by Levenberg-Marquardt over all corners (the reprojection error in px),
-    as (T_CI, rvec, tvec).
-
-    ``solvePnP(SOLVEPNP_ITERATIVE, useExtrinsicGuess)`` stops once the step is negligible;
-    ``solvePnPRefineLM`` runs its full iteration count even from a converged start (3-4 times
-    the cost while tracking, where the last pose is already nearly right).
-    """
-    rvec, tvec = rvec_tvec_from_T(T_CI)
-    ok, rvec, tvec = cv2.solvePnP(
-        obj_I, img, K, D, rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
-    )
-    if not ok:
-        return T_CI, *rvec_tvec_from_T(T_CI)
-    return T_from_rvec_tvec(rvec, tvec), rvec, tvec
-
-
 def _score_candidates(
-    obj_I: np.ndarray, img: np.ndarray, cands: list[np.ndarray], K: np.ndarray, D: np.ndarray
+    obj_I: np.ndarray, pix: np.ndarray, cands: np.ndarray, K: np.ndarray
 ) -> list[tuple[float, int]]:
-    """(approximate RMS reprojection error [px], index) of every candidate, best first.
-
-    All candidates at once in normalised image coordinates (the image points undistorted once),
-    scaled by the focal length: exact for the pinhole part, enough to rank candidates.
-    """
-    if not cands:
+    """(RMS reprojection error [px], index) of every candidate (C, 4, 4), best first, for the
+    undistorted image points ``pix``."""
+    if len(cands) == 0:
         return []
-    if D.size == 0 or not D.any():
-        img_n = (img - K[:2, 2]) / (K[0, 0], K[1, 1])
-    else:
-        img_n = cv2.undistortPoints(img.reshape(-1, 1, 2), K, D).reshape(-1, 2)
-    Ts = np.asarray(cands)
-    Pc = obj_I @ Ts[:, :3, :3].transpose(0, 2, 1) + Ts[:, None, :3, 3]
-    z = Pc[..., 2]
-    behind = z <= 1e-6
-    # Points behind the camera are divided by 1 (their candidate is set to inf below): no
-    # division by zero, and no np.errstate context (its Python cost is paid every frame).
-    d = Pc[..., :2] / np.where(behind, 1.0, z)[..., None] - img_n[None]
-    rms = np.sqrt(np.sum(d * d, axis=(1, 2)) / len(obj_I)) * float(K[0, 0])
-    rms[behind.any(axis=1) | ~np.isfinite(rms)] = np.inf
+    rms = candidate_rms(obj_I, pix, K, cands)
     order = np.argsort(rms, kind="stable")
-    return [(float(rms[k]), int(k)) for k in order]
+    return [(float(rms[k]), int(k)) for k in order.tolist()]
 
 
 def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
@@ -335,6 +306,7 @@ class RigidSolver:
         self.cube = cube
         self.settings = settings or RigidSettings()
         self._corners_I = {i: cube.corners_in_interface(i) for i in cube.ids}
+        self._T_AI = {f.marker_id: f.T_AI for f in cube.faces}
         self._marker_corners_A = cube.marker_corners()
         self._face_ids = [f.marker_id for f in cube.faces]
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
@@ -417,40 +389,43 @@ class RigidSolver:
         if not detections:
             return None
         used = [d.marker_id for d in detections]
-        by_id = {d.marker_id: d for d in detections}
+        # Undistorted once: candidates are scored and refined in the pinhole image.
+        pix_all = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
+        by_id = {d.marker_id: pix_all[4 * k : 4 * k + 4] for k, d in enumerate(detections)}
         # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
         good = [m.marker_id for m in marker_poses if m.alpha >= self.settings.min_alpha]
         if good and len(good) < len(used):
             used = [i for i in used if i in good]
-        cands = [
-            T_CA @ self.cube.face(m.marker_id).T_AI  # type: ignore[union-attr]
-            for m in marker_poses
-            for T_CA in m.solutions
-        ]
+        # Every IPPE solution moved to the interface frame (one batched product), and the prior.
+        T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
         if prior_T_CI is not None:
-            cands.append(prior_T_CI)
+            T_AI.append(_IDENTITY)
+        T_CA = [T for m in marker_poses for T in m.solutions]
+        if prior_T_CI is not None:
+            T_CA.append(prior_T_CI)
+        cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
         best = None
         for _ in range(3):  # further passes only after dropping a marker
             obj = np.concatenate([self._corners_I[i] for i in used])
-            img = np.concatenate([by_id[i].corners for i in used])
-            best = self._best(obj, img, cands, K, D, set(used), image_size, prior_T_CI)
+            pix = np.concatenate([by_id[i] for i in used])
+            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI)
             if best is None or len(used) < 2:
                 return best
             alphas = self.face_alphas(best.T_CI, used)
             keep = alphas >= self.settings.min_alpha
             if not keep.all() and keep.any():
                 used = [i for i, k in zip(used, keep, strict=True) if k]
-                cands = [best.T_CI, *cands]
+                cands = np.concatenate([best.T_CI[None], cands])
                 continue
             sq = best.sq_residuals
             if sq is None:
-                sq = _sq_residuals(obj, img, *rvec_tvec_from_T(best.T_CI), K, D)
+                sq = squared_residuals(obj, pix, K, best.T_CI)
             per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
             worst = int(np.argmax(per_marker))
             if per_marker[worst] <= self.settings.marker_outlier_px:
                 return best
             used = [i for k, i in enumerate(used) if k != worst]
-            cands = [best.T_CI, *cands]
+            cands = np.concatenate([best.T_CI[None], cands])
         return best
 
     def track(
@@ -477,10 +452,9 @@ class RigidSolver:
         used = [i for i, k in zip(ids, keep, strict=True) if k]
         obj = self._object_points(tuple(used))
         img = np.concatenate([d.corners for d, k in zip(detections, keep, strict=True) if k])
-        T, rvec, tvec = _refine(obj, img, K, D, prior_T_CI)
-        if T[2, 3] <= 0:
+        T, sq = refine_pose(obj, undistort_points(img, K, D), K, prior_T_CI, MAX_ITERATIONS)
+        if T[2, 3] <= 0 or not math.isfinite(sq[0]):
             return None
-        sq = _sq_residuals(obj, img, rvec, tvec, K, D)
         # Every marker's mean squared error within track_px^2 (no square roots, no np.mean).
         if float(sq.reshape(-1, 4).sum(axis=1).max()) > 4.0 * s.track_px * s.track_px:
             return None
@@ -498,16 +472,15 @@ class RigidSolver:
     def _best(
         self,
         obj: np.ndarray,
-        img: np.ndarray,
-        cands: list[np.ndarray],
+        pix: np.ndarray,
+        cands: np.ndarray,
         K: np.ndarray,
-        D: np.ndarray,
         detected: set[int],
         image_size: tuple[int, int],
         prior: np.ndarray | None,
     ) -> RigidSolution | None:
         s = self.settings
-        scored = _score_candidates(obj, img, cands, K, D)
+        scored = _score_candidates(obj, pix, cands, K)
         picked: list[np.ndarray] = []
         worth = scored[0][0] * s.refine_ratio + s.refine_px if scored else math.inf
         for err, k in scored:
@@ -521,11 +494,10 @@ class RigidSolver:
                 break
         refined: list[tuple[float, np.ndarray, np.ndarray]] = []  # (RMS, T_CI, sq. residuals)
         for T in picked:
-            T_ref, rvec, tvec = _refine(obj, img, K, D, T)
+            T_ref, sq = refine_pose(obj, pix, K, T, MAX_ITERATIONS)
             if T_ref[2, 3] <= 0:
                 continue
-            sq = _sq_residuals(obj, img, rvec, tvec, K, D)
-            err = float(np.sqrt(sq.mean()))
+            err = math.sqrt(float(sq.sum()) / len(sq))
             # Two starts that converged to the same pose are one candidate, not a tie.
             if math.isfinite(err) and not any(_same_pose(T_ref, r[1], 1e-3, 1.0) for r in refined):
                 refined.append((err, T_ref, sq))
