@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import ParamError, dataclass_from_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 from teleimpedance.tracking.cube import CubeError, CubeModel, build_cube
 from teleimpedance.tracking.edges import refine_corners_by_edges
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError, measure_extrinsics
 from teleimpedance.tracking.filters import KalmanPoseFilter, OneEuroPoseFilter
 from teleimpedance.tracking.geometry import invert_T, look_at, make_T, pose_error
-from teleimpedance.tracking.params import ParamError, dataclass_from_params
 from teleimpedance.tracking.render import CubeRenderer, RenderOptions, random_view_poses
 from teleimpedance.tracking.tracker import (
     PAPER_ALPHA_THRESHOLD,

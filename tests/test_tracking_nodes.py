@@ -12,7 +12,7 @@ import yaml
 from rosharness import ROOT, wait_for
 from scipy.spatial.transform import Rotation
 
-from teleimpedance.tracking.params import dataclass_defaults
+from teleimpedance.params import dataclass_defaults
 from teleimpedance.tracking.tracker import DetectorSettings, RigidSettings, TrackerConfig
 
 CONFIG = ROOT / "src" / "teleimpedance" / "config"

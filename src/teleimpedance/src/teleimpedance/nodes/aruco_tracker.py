@@ -16,9 +16,10 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.virtual_webcam import config_path
 from teleimpedance.nodes.webcam import image_to_msg
+from teleimpedance.params import ParamError, dataclass_from_params
+from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.cube import CubeError, CubeModel
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError
-from teleimpedance.tracking.params import ParamError, dataclass_from_params
 from teleimpedance.tracking.tracker import (
     CubeTracker,
     DetectorSettings,
@@ -113,9 +114,7 @@ class ArucoTrackerNode:
     """
 
     def __init__(self) -> None:
-        ns = rospy.resolve_name("~")
-        ns = ns if ns.endswith("/") else ns + "/"
-        params = rospy.get_param("~", {})
+        params, ns = private_params()
         p = {k: params.get(k, v) for k, v in NODE_DEFAULTS.items()}
         self.config = dataclass_from_params(TrackerConfig, params, ns)
         detector = dataclass_from_params(DetectorSettings, params, ns)

@@ -6,7 +6,7 @@ import select
 import socket
 import threading
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import rosgraph.names
@@ -14,7 +14,9 @@ import rospy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Bool
 
+from teleimpedance.params import dataclass_from_params
 from teleimpedance.ros import rosserial_msgs
+from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial import layouts
 from teleimpedance.rosserial.layouts import TopicInfo
 from teleimpedance.rosserial.session import (
@@ -62,36 +64,8 @@ class BridgeConfig:
     @classmethod
     def from_params(cls) -> BridgeConfig:
         """Read every ``~`` parameter once; raise ValueError naming the resolved parameter."""
-        values: dict[str, Any] = {}
-        for f in fields(cls):
-            default = f.default
-            name = rospy.resolve_name("~" + f.name)
-            value = rospy.get_param(
-                "~" + f.name, list(default) if isinstance(default, tuple) else default
-            )
-            try:
-                if isinstance(default, bool):
-                    if not isinstance(value, bool):
-                        raise TypeError("expected true or false")
-                elif isinstance(default, int):
-                    if isinstance(value, bool) or not isinstance(value, int):
-                        raise TypeError("expected an integer")
-                elif isinstance(default, float):
-                    if isinstance(value, bool) or not isinstance(value, int | float):
-                        raise TypeError("expected a number")
-                    value = float(value)
-                elif isinstance(default, tuple):
-                    if not isinstance(value, list | tuple) or not all(
-                        isinstance(v, str) for v in value
-                    ):
-                        raise TypeError("expected a list of strings")
-                    value = tuple(value)
-                elif isinstance(default, str):
-                    value = "" if value is None else str(value)
-            except TypeError as exc:
-                raise ValueError(f"parameter {name} = {value!r}: {exc}") from None
-            values[f.name] = value
-        config = cls(**values)
+        params, ns = private_params()
+        config = dataclass_from_params(cls, params, ns)
         config.validate()
         return config
 

@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
+from teleimpedance.ros.params import private_params
 from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimConfig, SimConfigError, SimRobot
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
@@ -92,9 +93,8 @@ class SimRobotNode:
     """
 
     def __init__(self) -> None:
-        ns = rospy.resolve_name("~")
-        ns = ns if ns.endswith("/") else ns + "/"
-        params = deep_merge(scene.load_config(), rospy.get_param("~", {}))
+        own, ns = private_params()
+        params = deep_merge(scene.load_config(), own)
         node = {k: params.pop(k, d) for k, d in NODE_DEFAULTS.items()}
         try:
             config = SimConfig.from_dict(params, prefix=ns)

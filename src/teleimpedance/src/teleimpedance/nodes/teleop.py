@@ -11,6 +11,7 @@ import rospy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Bool, Float32, String
 
+from teleimpedance.ros.params import private_params
 from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
 from teleimpedance.teleop.config import ConfigError
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, InterfaceState, TrackingStatus
@@ -69,9 +70,7 @@ class TeleopNode:
     """
 
     def __init__(self) -> None:
-        params = rospy.get_param("~", {})
-        ns = rospy.resolve_name("~")
-        ns = ns if ns.endswith("/") else ns + "/"
+        params, ns = private_params()
         node_params = {k: params.pop(k, default) for k, default in NODE_KEYS.items()}
         try:
             config = TeleopConfig.from_dict(params, prefix=ns)

@@ -6,12 +6,14 @@ import os
 import select
 import sys
 import threading
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import rospy
 from std_msgs.msg import Float32
 
+from teleimpedance.params import dataclass_from_params
+from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial.virtual_m5 import VirtualM5
 from teleimpedance_msgs.msg import InterfaceState
 
@@ -42,23 +44,9 @@ class VirtualM5Config:
 
     @classmethod
     def from_params(cls) -> VirtualM5Config:
-        values: dict[str, Any] = {}
-        for f in fields(cls):
-            value = rospy.get_param("~" + f.name, f.default)
-            name = rospy.resolve_name("~" + f.name)
-            if isinstance(f.default, bool) and not isinstance(value, bool):
-                raise ValueError(f"parameter {name} = {value!r}: expected true or false")
-            if isinstance(f.default, float):
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise ValueError(f"parameter {name} = {value!r}: expected a number")
-                value = float(value)
-            elif isinstance(f.default, int) and not isinstance(f.default, bool):
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ValueError(f"parameter {name} = {value!r}: expected an integer")
-            elif isinstance(f.default, str):
-                value = str(value)
-            values[f.name] = value
-        config = cls(**values)
+        """Read every ``~`` parameter once; raise ValueError naming the resolved parameter."""
+        params, ns = private_params()
+        config = dataclass_from_params(cls, params, ns)
         for key, ok, why in (
             ("port", 1 <= config.port <= 65535, "must be in 1..65535"),
             ("rate", config.rate > 0, "must be > 0 Hz"),

@@ -14,11 +14,11 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.webcam import camera_info_msg, image_to_msg
+from teleimpedance.params import ParamError
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 from teleimpedance.tracking.cube import CubeError, CubeModel
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError
 from teleimpedance.tracking.geometry import invert_T, make_T
-from teleimpedance.tracking.params import ParamError
 from teleimpedance.tracking.render import CubeRenderer, RenderOptions
 
 DEFAULTS: dict[str, Any] = {

@@ -28,14 +28,18 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import ParamError, ParamReader
 from teleimpedance.tracking.geometry import look_at
 
 #: Rotation from an OpenGL eye frame (x right, y up, z backward) to an optical frame and back.
 _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 
-class CameraConfigError(ValueError):
+class CameraConfigError(ParamError):
     """A camera configuration value is missing or invalid (the message names the key)."""
+
+
+_read = ParamReader(CameraConfigError)
 
 
 @dataclass(frozen=True)
@@ -299,9 +303,9 @@ class CamerasConfig:
         renderer = str(params.get("renderer", "tiny"))
         if renderer not in ("tiny", "egl"):
             raise CameraConfigError(f"{prefix}renderer must be 'tiny' or 'egl', got {renderer!r}")
-        default_width = _get_int(params, "width", 320, prefix)
-        default_height = _get_int(params, "height", 240, prefix)
-        default_rate = _get_float(params, "rate_hz", 30.0, prefix)
+        default_width = _read.integer(params, "width", prefix, 320, minimum=8, maximum=4096)
+        default_height = _read.integer(params, "height", prefix, 240, minimum=8, maximum=4096)
+        default_rate = _read.number(params, "rate_hz", prefix, 30.0)
         names = params.get("cameras", ["static_camera", "wrist_camera"])
         if isinstance(names, str) or not isinstance(names, Sequence) or not names:
             raise CameraConfigError(f"{prefix}cameras must be a non-empty list of camera names")
@@ -316,32 +320,32 @@ class CamerasConfig:
                     str(name), section, key + "/", default_width, default_height, default_rate
                 )
             )
-        reuse = _get_float(params, "reuse_tolerance", 1e-5, prefix)
+        reuse = _read.number(params, "reuse_tolerance", prefix, 1e-5)
         if not 0.0 <= reuse <= 1e-2:
             raise CameraConfigError(f"{prefix}reuse_tolerance must be in [0, 0.01], got {reuse}")
         return cls(
             reuse_tolerance=reuse,
             cameras=tuple(specs),
             renderer=renderer,
-            simplified_robot=bool(params.get("simplified_robot", True)),
-            publish_depth=bool(params.get("publish_depth", True)),
+            simplified_robot=_read.boolean(params, "simplified_robot", prefix, True),
+            publish_depth=_read.boolean(params, "publish_depth", prefix, True),
         )
 
 
 def _camera_from_dict(
     name: str, d: Mapping[str, Any], prefix: str, width: int, height: int, rate: float
 ) -> CameraSpec:
-    width = _get_int(d, "width", width, prefix)
-    height = _get_int(d, "height", height, prefix)
+    width = _read.integer(d, "width", prefix, width, minimum=8, maximum=4096)
+    height = _read.integer(d, "height", prefix, height, minimum=8, maximum=4096)
     hfov = d.get("horizontal_fov_deg")
     try:
         intr = CameraIntrinsics.from_fov(
             width,
             height,
-            _get_float(d, "vertical_fov_deg", 42.5, prefix),
+            _read.number(d, "vertical_fov_deg", prefix, 42.5),
             None if hfov is None else float(hfov),
-            _get_float(d, "near", 0.01, prefix),
-            _get_float(d, "far", 10.0, prefix),
+            _read.number(d, "near", prefix, 0.01),
+            _read.number(d, "far", prefix, 10.0),
         )
     except CameraConfigError as exc:
         raise CameraConfigError(f"{prefix}: {exc}") from exc
@@ -350,13 +354,13 @@ def _camera_from_dict(
         raise CameraConfigError(f"{prefix}parent_frame is required (e.g. panda_link0)")
     try:
         position, rotation = look_at_pose(
-            _get_vec3(d, "position", prefix),
-            _get_vec3(d, "look_at", prefix),
-            _get_vec3(d, "up", prefix),
+            _read.vector(d, "position", 3, prefix),
+            _read.vector(d, "look_at", 3, prefix),
+            _read.vector(d, "up", 3, prefix),
         )
     except CameraConfigError as exc:
         raise CameraConfigError(f"{prefix}: {exc}") from exc
-    rate_hz = _get_float(d, "rate_hz", rate, prefix)
+    rate_hz = _read.number(d, "rate_hz", prefix, rate)
     if not (0.0 < rate_hz <= 1000.0):
         raise CameraConfigError(f"{prefix}rate_hz must be in (0, 1000], got {rate_hz}")
     return CameraSpec(
@@ -368,35 +372,6 @@ def _camera_from_dict(
         intrinsics=intr,
         rate_hz=rate_hz,
     )
-
-
-def _get_int(d: Mapping[str, Any], key: str, default: int, prefix: str) -> int:
-    value = d.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or not (8 <= value <= 4096):
-        raise CameraConfigError(f"{prefix}{key} must be an integer in [8, 4096], got {value!r}")
-    return value
-
-
-def _get_float(d: Mapping[str, Any], key: str, default: float, prefix: str) -> float:
-    value = d.get(key, default)
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise CameraConfigError(f"{prefix}{key} must be a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise CameraConfigError(f"{prefix}{key} must be finite, got {value!r}")
-    return out
-
-
-def _get_vec3(d: Mapping[str, Any], key: str, prefix: str) -> np.ndarray:
-    value = d.get(key)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = np.zeros(0)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise CameraConfigError(f"{prefix}{key} must be 3 finite numbers [x, y, z], got {value!r}")
-    return arr
 
 
 class FrameScheduler:

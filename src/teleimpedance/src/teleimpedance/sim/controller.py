@@ -26,39 +26,16 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import REQUIRED, ParamError, ParamReader
+
 PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 
 
-class ControllerConfigError(ValueError):
+class ControllerConfigError(ParamError):
     """A controller parameter is missing or out of range (the message names it)."""
 
 
-def _arr(d: Mapping[str, Any], key: str, n: int, prefix: str, default: Any = None) -> np.ndarray:
-    value = d.get(key, default)
-    if value is None:
-        raise ControllerConfigError(f"missing parameter '{prefix}{key}'")
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ControllerConfigError(f"'{prefix}{key}' must be {n} numbers, got {value!r}") from exc
-    if arr.size == 1 and n > 1:
-        arr = np.full(n, float(arr[0]))
-    if arr.size != n or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ControllerConfigError(
-            f"'{prefix}{key}' must be {n} finite numbers >= 0, got {value!r}"
-        )
-    return arr
-
-
-def _pos(d: Mapping[str, Any], key: str, prefix: str, default: float) -> float:
-    value = d.get(key, default)
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ControllerConfigError(f"'{prefix}{key}' must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or x < 0:
-        raise ControllerConfigError(f"'{prefix}{key}' must be finite and >= 0, got {value!r}")
-    return x
+_read = ParamReader(ControllerConfigError)
 
 
 @dataclass(frozen=True)
@@ -83,22 +60,26 @@ class ControllerConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], prefix: str = "controller/") -> ControllerConfig:
         """Validate the ``controller`` mapping; errors name the key."""
-        steps = d.get("inertia_update_steps", 5)
-        if not isinstance(steps, int) or steps < 1:
-            raise ControllerConfigError(f"'{prefix}inertia_update_steps' must be an int >= 1")
+
+        def gains(key: str, n: int = 6, default: Any = REQUIRED) -> np.ndarray:
+            return _read.vector(d, key, n, prefix, default, minimum=0.0, broadcast=True)
+
+        def rate(key: str, default: float) -> float:
+            return _read.number(d, key, prefix, default, minimum=0.0)
+
         cfg = cls(
-            default_stiffness=_arr(d, "default_stiffness", 6, prefix),
-            default_damping=_arr(d, "default_damping", 6, prefix),
-            max_stiffness=_arr(d, "max_stiffness", 6, prefix),
-            max_damping=_arr(d, "max_damping", 6, prefix),
-            damping_uses_inertia=bool(d.get("damping_uses_inertia", True)),
-            target_filter_time_constant=_pos(d, "target_filter_time_constant", prefix, 0.05),
-            stiffness_filter_time_constant=_pos(d, "stiffness_filter_time_constant", prefix, 0.05),
-            max_torque_rate=_pos(d, "max_torque_rate", prefix, 1000.0),
-            torque_limits=_arr(d, "torque_limits", 7, prefix, PANDA_TORQUE_LIMITS),
-            nullspace_stiffness=_pos(d, "nullspace_stiffness", prefix, 10.0),
-            nullspace_damping=_pos(d, "nullspace_damping", prefix, 2.0),
-            inertia_update_steps=steps,
+            default_stiffness=gains("default_stiffness"),
+            default_damping=gains("default_damping"),
+            max_stiffness=gains("max_stiffness"),
+            max_damping=gains("max_damping"),
+            damping_uses_inertia=_read.boolean(d, "damping_uses_inertia", prefix, True),
+            target_filter_time_constant=rate("target_filter_time_constant", 0.05),
+            stiffness_filter_time_constant=rate("stiffness_filter_time_constant", 0.05),
+            max_torque_rate=rate("max_torque_rate", 1000.0),
+            torque_limits=gains("torque_limits", 7, PANDA_TORQUE_LIMITS),
+            nullspace_stiffness=rate("nullspace_stiffness", 10.0),
+            nullspace_damping=rate("nullspace_damping", 2.0),
+            inertia_update_steps=_read.integer(d, "inertia_update_steps", prefix, 5, minimum=1),
         )
         if cfg.max_torque_rate <= 0:
             raise ControllerConfigError(f"'{prefix}max_torque_rate' must be > 0")

@@ -24,6 +24,7 @@ import numpy as np
 import pybullet
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import ParamError, ParamReader
 from teleimpedance.sim import scene as scn
 from teleimpedance.sim.controller import CartesianImpedanceController, ControllerConfig
 
@@ -50,30 +51,11 @@ class _Client:
         return attr
 
 
-class SimConfigError(ValueError):
+class SimConfigError(ParamError):
     """A simulation parameter is missing or out of range (the message names it)."""
 
 
-def _f(d: Mapping[str, Any], key: str, prefix: str, default: float, minimum: float = 0.0) -> float:
-    value = d.get(key, default)
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise SimConfigError(f"'{prefix}{key}' must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or x < minimum:
-        raise SimConfigError(f"'{prefix}{key}' must be finite and >= {minimum}, got {value!r}")
-    return x
-
-
-def _v3(d: Mapping[str, Any], key: str, prefix: str, default: Sequence[float]) -> np.ndarray:
-    value = d.get(key, default)
-    try:
-        arr = np.asarray(value, dtype=float).reshape(3)
-    except (TypeError, ValueError) as exc:
-        raise SimConfigError(f"'{prefix}{key}' must be 3 numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise SimConfigError(f"'{prefix}{key}' must be finite, got {value!r}")
-    return arr
+_read = ParamReader(SimConfigError)
 
 
 @dataclass(frozen=True)
@@ -99,40 +81,35 @@ class SimConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], prefix: str = "") -> SimConfig:
         """From the whole sim_robot mapping (YAML or the node's private parameters)."""
-        if "scene" not in d:
-            raise SimConfigError(f"missing parameter '{prefix}scene'")
-        phys = d.get("physics", {}) or {}
-        grip = d.get("gripper", {}) or {}
-        safe = d.get("safety", {}) or {}
-        wr = d.get("wrench", {}) or {}
+        scene_d = _read.section(d, "scene", prefix, required=True)
+        phys, grip, safe, wr, ctrl_d = (
+            _read.section(d, key, prefix)
+            for key in ("physics", "gripper", "safety", "wrench", "controller")
+        )
         pp, gp, sp, wp = (prefix + s for s in ("physics/", "gripper/", "safety/", "wrench/"))
         try:
-            scene_cfg = scn.SceneConfig.from_dict(d["scene"], prefix + "scene/")
-            ctrl = ControllerConfig.from_dict(d.get("controller", {}) or {}, prefix + "controller/")
+            scene_cfg = scn.SceneConfig.from_dict(scene_d, prefix + "scene/")
+            ctrl = ControllerConfig.from_dict(ctrl_d, prefix + "controller/")
         except ValueError as exc:
             raise SimConfigError(str(exc)) from exc
-        iters = phys.get("solver_iterations", 50)
-        if not isinstance(iters, int) or iters < 1:
-            raise SimConfigError(f"'{pp}solver_iterations' must be an int >= 1, got {iters!r}")
+        num = _read.number
         cfg = cls(
             scene=scene_cfg,
             controller=ctrl,
-            time_step=_f(phys, "time_step", pp, 0.001, 1e-5),
-            solver_iterations=iters,
-            gravity=_f(phys, "gravity", pp, -9.81, -100.0),
-            gripper_max_width=_f(grip, "max_width", gp, 0.08),
-            gripper_open_force=_f(grip, "open_force", gp, 20.0),
-            gripper_max_force=_f(grip, "max_force", gp, 70.0),
-            gripper_default_force=_f(grip, "default_grasp_force", gp, 30.0),
-            gripper_max_speed=_f(grip, "max_speed", gp, 0.1, 1e-3),
-            command_timeout=_f(safe, "command_timeout", sp, 0.25, 1e-4),
-            workspace_min=_v3(safe, "workspace_min", sp, (0.05, -0.7, 0.03)),
-            workspace_max=_v3(safe, "workspace_max", sp, (0.9, 0.7, 1.0)),
-            max_target_distance=_f(safe, "max_target_distance", sp, 0.3, 1e-3),
-            wrench_filter_time_constant=_f(wr, "filter_time_constant", wp, 0.01),
+            time_step=num(phys, "time_step", pp, 0.001, minimum=1e-5, maximum=0.01),
+            solver_iterations=_read.integer(phys, "solver_iterations", pp, 50, minimum=1),
+            gravity=num(phys, "gravity", pp, -9.81, minimum=-100.0),
+            gripper_max_width=num(grip, "max_width", gp, 0.08, minimum=0.0),
+            gripper_open_force=num(grip, "open_force", gp, 20.0, minimum=0.0),
+            gripper_max_force=num(grip, "max_force", gp, 70.0, minimum=0.0),
+            gripper_default_force=num(grip, "default_grasp_force", gp, 30.0, minimum=0.0),
+            gripper_max_speed=num(grip, "max_speed", gp, 0.1, minimum=1e-3),
+            command_timeout=num(safe, "command_timeout", sp, 0.25, minimum=1e-4),
+            workspace_min=_read.vector(safe, "workspace_min", 3, sp, (0.05, -0.7, 0.03)),
+            workspace_max=_read.vector(safe, "workspace_max", 3, sp, (0.9, 0.7, 1.0)),
+            max_target_distance=num(safe, "max_target_distance", sp, 0.3, minimum=1e-3),
+            wrench_filter_time_constant=num(wr, "filter_time_constant", wp, 0.01, minimum=0.0),
         )
-        if cfg.time_step > 0.01:
-            raise SimConfigError(f"'{pp}time_step' must be <= 0.01 s, got {cfg.time_step}")
         if np.any(cfg.workspace_min >= cfg.workspace_max):
             raise SimConfigError(
                 f"'{sp}workspace_min' must be below '{sp}workspace_max' on every axis"

@@ -26,13 +26,15 @@ import pybullet_data
 import yaml
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import ParamError, ParamReader
+
 ARM_JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINT_NAMES = ("panda_finger_joint1", "panda_finger_joint2")
 HAND_LINK_NAME = "panda_hand"
 READY_JOINTS = (0.0, -0.7854, 0.0, -2.3562, 0.0, 1.5708, 0.7854)
 
 
-class SceneConfigError(ValueError):
+class SceneConfigError(ParamError):
     """A value in the ``scene`` configuration is missing or out of range (names the key)."""
 
 
@@ -66,34 +68,7 @@ def load_config(path: str | Path | None = None) -> dict[str, Any]:
     return data
 
 
-def _get(d: Mapping[str, Any], key: str, prefix: str) -> Any:
-    if key not in d:
-        raise SceneConfigError(f"missing scene parameter '{prefix}{key}'")
-    return d[key]
-
-
-def _vec(d: Mapping[str, Any], key: str, n: int, prefix: str, positive: bool = False) -> np.ndarray:
-    value = _get(d, key, prefix)
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise SceneConfigError(f"'{prefix}{key}' must be {n} numbers, got {value!r}") from exc
-    if arr.size != n or not np.all(np.isfinite(arr)):
-        raise SceneConfigError(f"'{prefix}{key}' must be {n} finite numbers, got {value!r}")
-    if positive and np.any(arr <= 0):
-        raise SceneConfigError(f"'{prefix}{key}' must be > 0, got {value!r}")
-    return arr
-
-
-def _num(d: Mapping[str, Any], key: str, prefix: str, minimum: float | None = None) -> float:
-    value = _get(d, key, prefix)
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise SceneConfigError(f"'{prefix}{key}' must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or (minimum is not None and x < minimum):
-        raise SceneConfigError(f"'{prefix}{key}' must be finite and >= {minimum}, got {value!r}")
-    return x
+_read = ParamReader(SceneConfigError)
 
 
 @dataclass(frozen=True)
@@ -132,47 +107,44 @@ class SceneConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], prefix: str = "scene/") -> SceneConfig:
         """Validate and convert the ``scene`` mapping; errors name the offending key."""
-        table = _get(d, "table", prefix)
-        robot = _get(d, "robot", prefix)
-        peg = _get(d, "peg", prefix)
-        hole = _get(d, "hole", prefix)
-        rnd = d.get("randomization", {}) or {}
+        table, robot, peg, hole = (
+            _read.section(d, key, prefix, required=True)
+            for key in ("table", "robot", "peg", "hole")
+        )
+        rnd = _read.section(d, "randomization", prefix)
         tp, rp, pp, hp, xp = (
             prefix + s for s in ("table/", "robot/", "peg/", "hole/", "randomization/")
         )
-        ready = _vec(robot, "ready_joints", 7, rp)
-        width = _num(robot, "finger_width", rp, 0.0)
-        if width > 0.08:
-            raise SceneConfigError(f"'{rp}finger_width' must be in [0, 0.08] m, got {width}")
+        num, vec = _read.number, _read.vector
         cfg = cls(
-            table_size=_vec(table, "size", 3, tp, positive=True),
-            table_center_xy=_vec(table, "center_xy", 2, tp),
-            table_friction=_num(table, "lateral_friction", tp, 0.0),
-            robot_urdf=str(_get(robot, "urdf", rp)),
-            ready_joints=ready,
-            finger_width=width,
-            finger_friction=_num(robot, "finger_lateral_friction", rp, 0.0),
-            peg_size=_vec(peg, "size", 3, pp, positive=True),
-            peg_mass=_num(peg, "mass", pp, 1e-3),
-            peg_friction=_num(peg, "lateral_friction", pp, 0.0),
-            peg_spinning_friction=_num(peg, "spinning_friction", pp, 0.0),
-            peg_xy=_vec(peg, "position", 2, pp),
-            peg_yaw=_num(peg, "yaw", pp),
-            peg_rgba=_vec(peg, "rgba", 4, pp),
-            hole_inner=_vec(hole, "inner_size", 2, hp, positive=True),
-            hole_depth=_num(hole, "depth", hp, 1e-3),
-            wall_thickness=_num(hole, "wall_thickness", hp, 1e-3),
-            floor_thickness=_num(hole, "floor_thickness", hp, 1e-3),
-            hole_friction=_num(hole, "lateral_friction", hp, 0.0),
-            hole_xy=_vec(hole, "position", 2, hp),
-            hole_yaw=_num(hole, "yaw", hp),
-            hole_rgba=_vec(hole, "rgba", 4, hp),
-            random_peg_xy=_num(rnd, "peg_xy", xp, 0.0) if "peg_xy" in rnd else 0.0,
-            random_peg_yaw=_num(rnd, "peg_yaw", xp, 0.0) if "peg_yaw" in rnd else 0.0,
-            random_hole_xy=_num(rnd, "hole_xy", xp, 0.0) if "hole_xy" in rnd else 0.0,
-            random_hole_yaw=_num(rnd, "hole_yaw", xp, 0.0) if "hole_yaw" in rnd else 0.0,
-            grasp_height=_num(d, "grasp_height", prefix) if "grasp_height" in d else 0.075,
-            success_depth=_num(d, "success_depth", prefix, 0.0) if "success_depth" in d else 0.1,
+            table_size=vec(table, "size", 3, tp, positive=True),
+            table_center_xy=vec(table, "center_xy", 2, tp),
+            table_friction=num(table, "lateral_friction", tp, minimum=0.0),
+            robot_urdf=str(_read.value(robot, "urdf", rp)),
+            ready_joints=vec(robot, "ready_joints", 7, rp),
+            finger_width=num(robot, "finger_width", rp, minimum=0.0, maximum=0.08),
+            finger_friction=num(robot, "finger_lateral_friction", rp, minimum=0.0),
+            peg_size=vec(peg, "size", 3, pp, positive=True),
+            peg_mass=num(peg, "mass", pp, minimum=1e-3),
+            peg_friction=num(peg, "lateral_friction", pp, minimum=0.0),
+            peg_spinning_friction=num(peg, "spinning_friction", pp, minimum=0.0),
+            peg_xy=vec(peg, "position", 2, pp),
+            peg_yaw=num(peg, "yaw", pp),
+            peg_rgba=vec(peg, "rgba", 4, pp),
+            hole_inner=vec(hole, "inner_size", 2, hp, positive=True),
+            hole_depth=num(hole, "depth", hp, minimum=1e-3),
+            wall_thickness=num(hole, "wall_thickness", hp, minimum=1e-3),
+            floor_thickness=num(hole, "floor_thickness", hp, minimum=1e-3),
+            hole_friction=num(hole, "lateral_friction", hp, minimum=0.0),
+            hole_xy=vec(hole, "position", 2, hp),
+            hole_yaw=num(hole, "yaw", hp),
+            hole_rgba=vec(hole, "rgba", 4, hp),
+            random_peg_xy=num(rnd, "peg_xy", xp, 0.0, minimum=0.0),
+            random_peg_yaw=num(rnd, "peg_yaw", xp, 0.0, minimum=0.0),
+            random_hole_xy=num(rnd, "hole_xy", xp, 0.0, minimum=0.0),
+            random_hole_yaw=num(rnd, "hole_yaw", xp, 0.0, minimum=0.0),
+            grasp_height=num(d, "grasp_height", prefix, 0.075),
+            success_depth=num(d, "success_depth", prefix, 0.1, minimum=0.0),
         )
         if np.any(cfg.hole_inner <= cfg.peg_size[:2]):
             raise SceneConfigError(f"'{hp}inner_size' must be larger than '{pp}size' x y")

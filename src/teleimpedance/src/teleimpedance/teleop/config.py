@@ -6,13 +6,18 @@ Every field has a unit; :meth:`TeleopConfig.from_dict` validates and names the o
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from teleimpedance.params import ParamError, ParamReader
 
-class ConfigError(ValueError):
+
+class ConfigError(ParamError):
     """A parameter is missing, of the wrong type or out of range (the message names it)."""
+
+
+_read = ParamReader(ConfigError)
 
 
 @dataclass(frozen=True)
@@ -182,30 +187,15 @@ class TeleopConfig:
                 except (TypeError, ValueError) as err:
                     raise ConfigError(f"{prefix}{key}: {err}") from err
             elif key in ("alignment_rpy", "workspace_min", "workspace_max"):
-                kwargs[key] = _triple(value, prefix + key)
+                kwargs[key] = tuple(_read.vector(params, key, 3, prefix).tolist())
             elif key in ("scale_rotation", "require_connected"):
-                if not isinstance(value, bool):
-                    raise ConfigError(f"{prefix}{key} must be a bool, got {value!r}")
-                kwargs[key] = value
+                kwargs[key] = _read.boolean(params, key, prefix)
             else:
-                try:
-                    kwargs[key] = float(value)
-                except (TypeError, ValueError) as err:
-                    raise ConfigError(f"{prefix}{key} must be a number, got {value!r}") from err
+                kwargs[key] = _read.number(params, key, prefix)
         try:
             return cls(**kwargs)
         except ConfigError as err:
             raise ConfigError(f"{prefix}{err}") from err
-
-
-def _triple(value: Any, name: str) -> tuple[float, float, float]:
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 3:
-        raise ConfigError(f"{name} must be a list of 3 numbers, got {value!r}")
-    try:
-        a, b, c = (float(v) for v in value)
-    except (TypeError, ValueError) as err:
-        raise ConfigError(f"{name} must be a list of 3 numbers, got {value!r}") from err
-    return (a, b, c)
 
 
 def _finite(obj: Any, prefix: str) -> None:
