@@ -64,7 +64,7 @@ class ControllerConfig:
         def gains(key: str, n: int = 6, default: Any = REQUIRED) -> np.ndarray:
             return _read.vector(d, key, n, prefix, default, minimum=0.0, broadcast=True)
 
-        def rate(key: str, default: float) -> float:
+        def nonnegative(key: str, default: float) -> float:
             return _read.number(d, key, prefix, default, minimum=0.0)
 
         cfg = cls(
@@ -73,12 +73,12 @@ class ControllerConfig:
             max_stiffness=gains("max_stiffness"),
             max_damping=gains("max_damping"),
             damping_uses_inertia=_read.boolean(d, "damping_uses_inertia", prefix, True),
-            target_filter_time_constant=rate("target_filter_time_constant", 0.05),
-            stiffness_filter_time_constant=rate("stiffness_filter_time_constant", 0.05),
-            max_torque_rate=rate("max_torque_rate", 1000.0),
+            target_filter_time_constant=nonnegative("target_filter_time_constant", 0.05),
+            stiffness_filter_time_constant=nonnegative("stiffness_filter_time_constant", 0.05),
+            max_torque_rate=nonnegative("max_torque_rate", 1000.0),
             torque_limits=gains("torque_limits", 7, PANDA_TORQUE_LIMITS),
-            nullspace_stiffness=rate("nullspace_stiffness", 10.0),
-            nullspace_damping=rate("nullspace_damping", 2.0),
+            nullspace_stiffness=nonnegative("nullspace_stiffness", 10.0),
+            nullspace_damping=nonnegative("nullspace_damping", 2.0),
             inertia_update_steps=_read.integer(d, "inertia_update_steps", prefix, 5, minimum=1),
         )
         if cfg.max_torque_rate <= 0:

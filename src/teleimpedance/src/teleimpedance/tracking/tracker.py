@@ -397,12 +397,11 @@ class RigidSolver:
         if good and len(good) < len(used):
             used = [i for i in used if i in good]
         # Every IPPE solution moved to the interface frame (one batched product), and the prior.
+        T_CA = [T for m in marker_poses for T in m.solutions]
         T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
         if prior_T_CI is not None:
-            T_AI.append(_IDENTITY)
-        T_CA = [T for m in marker_poses for T in m.solutions]
-        if prior_T_CI is not None:
             T_CA.append(prior_T_CI)
+            T_AI.append(_IDENTITY)
         cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
         best = None
         for _ in range(3):  # further passes only after dropping a marker
