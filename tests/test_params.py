@@ -13,6 +13,7 @@ from teleimpedance.params import (
     ParamReader,
     dataclass_defaults,
     dataclass_from_params,
+    require_positive,
 )
 
 
@@ -116,3 +117,12 @@ def test_reader_errors_are_the_areas_and_name_the_key(call, message):
     }
     with pytest.raises(_AreaError, match=message):
         call(ParamReader(_AreaError), d)
+
+
+def test_require_positive_names_the_first_bad_attribute():
+    good = _Settings()
+    require_positive(good, ("port", "rate"))
+    with pytest.raises(_AreaError, match="rate must be > 0 Hz, got 0.0"):
+        require_positive(_Settings(rate=0.0), ("port", "rate"), _AreaError, "Hz")
+    with pytest.raises(ParamError, match="rate must be > 0, got nan"):
+        require_positive(_Settings(rate=float("nan")), ("rate",))

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeVar
 
 import numpy as np
@@ -91,6 +91,17 @@ def dataclass_from_params(cls: type[T], params: Mapping[str, Any], prefix: str =
         raise
     except (TypeError, ValueError) as exc:
         raise ParamError(f"{prefix}: {exc}") from exc
+
+
+def require_positive(
+    settings: Any, names: Iterable[str], error: type[ValueError] = ParamError, unit: str = ""
+) -> None:
+    """Raise ``error`` naming the first attribute of ``settings`` in ``names`` that is not > 0
+    (NaN included); ``unit`` is appended to the bound in the message."""
+    for name in names:
+        value = getattr(settings, name)
+        if not value > 0:
+            raise error(f"{name} must be > 0{' ' + unit if unit else ''}, got {value}")
 
 
 def dataclass_defaults(cls: type) -> dict[str, Any]:

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.params import require_positive
 from teleimpedance.teleop.core import Pose
 
 
@@ -170,15 +171,11 @@ class OperatorConfig:
             raise ValueError(f"scaling_slider must be in [0, 1], got {self.scaling_slider}")
         if not 0.0 < self.scaling_min <= self.scaling_max:
             raise ValueError("need 0 < scaling_min <= scaling_max")
-        for name in (
-            "speed",
-            "angular_speed",
-            "position_tolerance",
-            "stage_timeout",
-            "settle_time",
-        ):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        require_positive(
+            self,
+            ("speed", "angular_speed", "position_tolerance", "stage_timeout", "settle_time"),
+            ValueError,
+        )
 
     @property
     def scaling_factor(self) -> float:

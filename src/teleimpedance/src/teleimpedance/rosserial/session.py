@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from teleimpedance.params import require_positive
 from teleimpedance.rosserial import codec, layouts
 from teleimpedance.rosserial.layouts import LayoutError, TopicInfo
 
@@ -87,14 +88,12 @@ class SessionConfig:
     def __post_init__(self) -> None:
         if not 0 < self.max_payload <= codec.MAX_PROTOCOL_PAYLOAD:
             raise ValueError(f"max_payload must be in 1..65535 bytes, got {self.max_payload}")
-        for key in (
-            "frame_timeout",
-            "topic_request_interval",
-            "silent_timeout",
-            "unknown_retry_interval",
-        ):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"{key} must be > 0 s, got {getattr(self, key)}")
+        require_positive(
+            self,
+            ("frame_timeout", "topic_request_interval", "silent_timeout", "unknown_retry_interval"),
+            ValueError,
+            "s",
+        )
 
 
 @dataclass

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from teleimpedance.params import ParamError, ParamReader
+from teleimpedance.params import ParamError, ParamReader, require_positive
 
 
 class ConfigError(ParamError):
@@ -120,20 +120,22 @@ class TeleopConfig:
         self.fsr_translational.validate("fsr_translational")
         self.fsr_rotational.validate("fsr_rotational")
         _finite(self, "")
-        for name in (
-            "stiffness_rate_translational",
-            "stiffness_rate_rotational",
-            "damping_ratio",
-            "max_speed",
-            "max_angular_speed",
-            "pose_timeout",
-            "state_timeout",
-            "robot_timeout",
-            "haptic_saturation",
-            "fault_hold_max_offset",
-        ):
-            if getattr(self, name) <= 0.0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        require_positive(
+            self,
+            (
+                "stiffness_rate_translational",
+                "stiffness_rate_rotational",
+                "damping_ratio",
+                "max_speed",
+                "max_angular_speed",
+                "pose_timeout",
+                "state_timeout",
+                "robot_timeout",
+                "haptic_saturation",
+                "fault_hold_max_offset",
+            ),
+            ConfigError,
+        )
         if not 0.0 < self.scaling_min <= self.scaling_max:
             raise ConfigError(
                 f"need 0 < scaling_min <= scaling_max, got {self.scaling_min}, {self.scaling_max}"
