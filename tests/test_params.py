@@ -13,6 +13,7 @@ from teleimpedance.params import (
     ParamReader,
     dataclass_defaults,
     dataclass_from_params,
+    params_from_defaults,
     require_positive,
 )
 
@@ -40,6 +41,21 @@ def test_dataclass_from_params_converts_and_keeps_defaults():
     assert cfg == _Settings(port=5, rate=30.0, addresses=("10.0.0.2",), gains=(3.0, 4.5))
     assert isinstance(cfg.rate, float)
     assert dataclass_from_params(_Settings, {"port": 7.0}).port == 7
+    # roslaunch types value="0" as an int, and an empty YAML value is null: both are strings.
+    assert dataclass_from_params(_Settings, {"name": 0}).name == "0"
+    assert dataclass_from_params(_Settings, {"name": None}).name == ""
+
+
+def test_params_from_defaults_checks_each_key_against_its_default():
+    defaults = {"rate": 30.0, "frame_id": "camera", "shading": True, "seed": 0, "topics": []}
+    got = params_from_defaults(defaults, {"rate": 15, "seed": 3, "topics": ["a"], "x": 1}, "/n/")
+    assert got == {"rate": 15.0, "frame_id": "camera", "shading": True, "seed": 3, "topics": ["a"]}
+    assert isinstance(got["rate"], float)
+    assert defaults["rate"] == 30.0  # the defaults are not changed
+    with pytest.raises(ParamError, match="/n/shading must be true or false"):
+        params_from_defaults(defaults, {"shading": "false"}, "/n/")
+    with pytest.raises(ParamError, match="/n/seed must be an integer"):
+        params_from_defaults(defaults, {"seed": 0.5}, "/n/")
     assert dataclass_defaults(_Settings)["port"] == 11411
 
 
@@ -50,7 +66,7 @@ def test_dataclass_from_params_converts_and_keeps_defaults():
         ({"port": 80.5}, "/node/port must be an integer"),
         ({"port": True}, "/node/port must be a number"),
         ({"enabled": "false"}, "/node/enabled must be true or false"),
-        ({"name": 5}, "/node/name must be a string"),
+        ({"name": [5]}, "/node/name must be a string"),
         ({"addresses": "10.0.0.2"}, "/node/addresses must be a list"),
         ({"addresses": [1]}, "/node/addresses must be a list of strings"),
         ({"gains": [1, "x"]}, "/node/gains must be a list of numbers"),

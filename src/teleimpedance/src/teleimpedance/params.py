@@ -4,7 +4,8 @@ ROS-free: a node passes ``rospy.get_param("~", {})`` and its resolved namespace 
 tool passes a YAML mapping and the section's path; every error names ``prefix + key``.
 
 - :func:`dataclass_from_params`: a settings dataclass from the keys named like its fields (flat
-  namespaces: the tracker, the M5 bridge, the virtual M5).
+  namespaces: the tracker, the M5 bridge, the virtual M5, the scripted operator);
+  :func:`params_from_defaults` the same for a node's dict of defaults.
 - :class:`ParamReader`: single reads with ranges, for nested configuration files whose layout
   differs from the dataclass (the simulation's scene, controller and cameras); it raises the
   area's own :class:`ParamError` subclass.
@@ -52,6 +53,11 @@ def _convert(value: Any, kind: Any, name: str) -> Any:
             raise ParamError(f"{name} must be an integer, got {value!r}")
         return kind(value)
     if kind is str:
+        # roslaunch types value="0" as an int and an empty YAML value is null: both are strings.
+        if value is None:
+            return ""
+        if _is_number(value):
+            return str(value)
         if not isinstance(value, str):
             raise ParamError(f"{name} must be a string, got {value!r}")
         return value
@@ -74,7 +80,8 @@ def dataclass_from_params(cls: type[T], params: Mapping[str, Any], prefix: str =
 
     Missing keys keep the dataclass defaults; keys that are not fields are ignored (a node's
     namespace also holds keys for other readers). Field types bool, int, float, str and
-    ``tuple[float, ...]`` / ``tuple[str, ...]`` are checked; ints are accepted for floats.
+    ``tuple[float, ...]`` / ``tuple[str, ...]`` are checked; ints are accepted for floats, and
+    numbers and null for strings (roslaunch types ``value="0"`` as an int).
 
     Raises:
         ParamError: a value has the wrong type, or the dataclass rejects it (the message names
@@ -91,6 +98,23 @@ def dataclass_from_params(cls: type[T], params: Mapping[str, Any], prefix: str =
         raise
     except (TypeError, ValueError) as exc:
         raise ParamError(f"{prefix}: {exc}") from exc
+
+
+def params_from_defaults(
+    defaults: Mapping[str, Any], params: Mapping[str, Any], prefix: str = "~"
+) -> dict[str, Any]:
+    """``defaults`` updated by the keys of ``params`` it names, each checked against the type of
+    its default as :func:`dataclass_from_params` checks a field (other keys are ignored; a
+    default that is no bool, int, float or str takes any value).
+
+    Raises:
+        ParamError: a value has the wrong type (the message names ``prefix + key``).
+    """
+    out = dict(defaults)
+    for key, default in defaults.items():
+        if key in params:
+            out[key] = _convert(params[key], type(default), prefix + key)
+    return out
 
 
 def require_positive(

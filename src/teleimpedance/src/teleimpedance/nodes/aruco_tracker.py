@@ -16,7 +16,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.virtual_webcam import config_path
 from teleimpedance.nodes.webcam import image_to_msg
-from teleimpedance.params import ParamError, dataclass_from_params
+from teleimpedance.params import ParamError, dataclass_from_params, params_from_defaults
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.cube import CubeError, CubeModel
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError
@@ -115,7 +115,7 @@ class ArucoTrackerNode:
 
     def __init__(self) -> None:
         params, ns = private_params()
-        p = {k: params.get(k, v) for k, v in NODE_DEFAULTS.items()}
+        p = params_from_defaults(NODE_DEFAULTS, params, ns)
         self.config = dataclass_from_params(TrackerConfig, params, ns)
         detector = dataclass_from_params(DetectorSettings, params, ns)
         rigid = dataclass_from_params(RigidSettings, params, ns)
@@ -137,9 +137,9 @@ class ArucoTrackerNode:
             )
         except TypeError as exc:
             raise ParamError(f"{ns}{self.config.filter}: {exc}") from exc
-        self.world_frame = str(p["world_frame"])
-        self.interface_frame = str(p["interface_frame"])
-        self.publish_tf = bool(p["publish_tf"])
+        self.world_frame = p["world_frame"]
+        self.interface_frame = p["interface_frame"]
+        self.publish_tf = p["publish_tf"]
         self.lock = threading.Lock()
         self.K: np.ndarray | None = None
         self.D = np.zeros(5)
@@ -149,7 +149,7 @@ class ArucoTrackerNode:
         self.pub_status = rospy.Publisher("interface/tracking", TrackingStatus, queue_size=5)
         self.pub_debug = rospy.Publisher("interface/debug_image", Image, queue_size=1)
         self.tf = tf2_ros.TransformBroadcaster() if self.publish_tf else None
-        if bool(p["publish_camera_tf"]):
+        if p["publish_camera_tf"]:
             self.static_tf = tf2_ros.StaticTransformBroadcaster()
             self.static_tf.sendTransform(
                 _transform_msg(

@@ -11,6 +11,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
+from teleimpedance.params import params_from_defaults
+from teleimpedance.ros.params import private_params
 from teleimpedance.teleop.franka import (
     FrankaMapping,
     StiffnessSender,
@@ -79,9 +81,8 @@ class FrankaAdapterNode:
     """
 
     def __init__(self) -> None:
-        p = dict(DEFAULTS)
-        p.update(rospy.get_param("~", {}))
-        ns = rospy.get_name()
+        params, ns = private_params()
+        p = {**params, **params_from_defaults(DEFAULTS, params, ns)}
         try:
             self.mapping = FrankaMapping(
                 **{
@@ -93,13 +94,13 @@ class FrankaAdapterNode:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{ns}: {err}") from err
         if p["wrench_source"] not in ("franka_state", "f_ext"):
-            raise ValueError(f"{ns}/wrench_source must be franka_state or f_ext")
+            raise ValueError(f"{ns}wrench_source must be franka_state or f_ext")
         self.p = p
-        ctrl = str(p["controller_ns"]).rstrip("/")
+        ctrl = p["controller_ns"].rstrip("/")
         self.equilibrium_topic = p["equilibrium_topic"] or f"{ctrl}/equilibrium_pose"
         self.server = p["reconfigure_server"] or f"{ctrl}/dynamic_reconfigure_compliance_param_node"
-        self.base_frame = str(p["base_frame"])
-        self.sender = StiffnessSender(self.mapping, 1.0 / float(p["reconfigure_rate"]))
+        self.base_frame = p["base_frame"]
+        self.sender = StiffnessSender(self.mapping, 1.0 / p["reconfigure_rate"])
         self.client: Any = None
         self.pending: dict[str, float] | None = None
         self.cond = threading.Condition()
@@ -115,7 +116,7 @@ class FrankaAdapterNode:
         self.gripper = self.setup_gripper()
         threading.Thread(target=self.reconfigure_worker, daemon=True).start()
         self.check(None)
-        self.timer = rospy.Timer(rospy.Duration(float(p["check_period"])), self.check)
+        self.timer = rospy.Timer(rospy.Duration(p["check_period"]), self.check)
 
     # ---------------------------------------------------------------- setup and checks
     def setup_wrench(self) -> None:

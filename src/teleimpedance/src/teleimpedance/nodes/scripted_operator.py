@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import fields
 
 import rospy
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -11,10 +10,11 @@ from std_msgs.msg import String
 
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.operator import Observation, OperatorConfig, ScriptedOperator, TaskInfo
+from teleimpedance.params import dataclass_from_params, params_from_defaults
+from teleimpedance.ros.params import private_params
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
 
 NODE_KEYS = {"rate": 30.0, "frame_id": "human_world", "exit_when_done": False}
-TUPLE_KEYS = ("alignment_rpy", "hand_start", "hand_start_rpy")
 
 
 class ScriptedOperatorNode:
@@ -43,27 +43,18 @@ class ScriptedOperatorNode:
     """
 
     def __init__(self) -> None:
-        params = rospy.get_param("~", {})
-        ns = rospy.get_name() + "/"
-        node = {k: params.pop(k, d) for k, d in NODE_KEYS.items()}
-        teleop = params.pop("teleop", {}) or {}
+        params, ns = private_params()
+        node = params_from_defaults(NODE_KEYS, params, ns)
+        # The teleop's scaling range and alignment (loaded from teleop.yaml under ~teleop).
+        teleop = params.get("teleop") or {}
         for key in ("scaling_min", "scaling_max", "alignment_rpy"):
             if key in teleop:
                 params[key] = teleop[key]
-        known = {f.name for f in fields(OperatorConfig)}
-        kwargs = {}
-        for key, value in params.items():
-            if key not in known:
-                continue  # e.g. the rest of the teleop config
-            kwargs[key] = tuple(float(v) for v in value) if key in TUPLE_KEYS else value
-        try:
-            self.config = OperatorConfig(**kwargs)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{ns}: {err}") from err
-        if float(node["rate"]) <= 0:
+        self.config = dataclass_from_params(OperatorConfig, params, ns)
+        if node["rate"] <= 0:
             raise ValueError(f"{ns}rate must be > 0, got {node['rate']}")
-        self.frame_id = str(node["frame_id"])
-        self.exit_when_done = bool(node["exit_when_done"])
+        self.frame_id = node["frame_id"]
+        self.exit_when_done = node["exit_when_done"]
         self.operator = ScriptedOperator(self.config)
         self.ee = self.peg = self.hole = self.task = None
         self.holding: bool | None = None

@@ -15,6 +15,8 @@ import yaml
 from geometry_msgs.msg import PoseArray, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from teleimpedance.params import ParamReader
+from teleimpedance.ros.params import private_params
 from teleimpedance.sim.cameras import (
     CameraConfigError,
     CamerasConfig,
@@ -233,16 +235,10 @@ def _load_scene_section(path: str) -> dict[str, Any] | None:
 def main() -> None:
     """Start the node: read ``~`` parameters, build the mirror, render until shutdown."""
     rospy.init_node("sim_cameras")
-    prefix = rospy.resolve_name("~")
-    params = rospy.get_param("~", {})
-    nice = params.get("nice", 10)
-    if isinstance(nice, bool) or not isinstance(nice, int) or not 0 <= nice <= 19:
-        rospy.logfatal(
-            "sim_cameras: %s must be an integer in [0, 19], got %r", prefix + "nice", nice
-        )
-        raise SystemExit(1)
-    os.nice(nice)
+    params, prefix = private_params()
     try:
+        read = ParamReader(CameraConfigError)
+        os.nice(read.integer(params, "nice", prefix, 10, minimum=0, maximum=19))
         config = CamerasConfig.from_dict(params, prefix=prefix)
         scene = _load_scene_section(str(params.get("scene_config", "") or ""))
         scene_param = str(params.get("scene_param", "sim_robot/scene") or "")

@@ -17,9 +17,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
+from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.params import private_params
 from teleimpedance.sim import scene
-from teleimpedance.sim.robot import SimConfig, SimConfigError, SimRobot
+from teleimpedance.sim.robot import SimConfig, SimRobot
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
 
 NODE_DEFAULTS: dict[str, Any] = {
@@ -95,19 +96,20 @@ class SimRobotNode:
     def __init__(self) -> None:
         own, ns = private_params()
         params = deep_merge(scene.load_config(), own)
-        node = {k: params.pop(k, d) for k, d in NODE_DEFAULTS.items()}
+        own_keys = {k: params.pop(k) for k in NODE_DEFAULTS if k in params}
         try:
+            node = params_from_defaults(NODE_DEFAULTS, own_keys, ns)
             config = SimConfig.from_dict(params, prefix=ns)
-            self.real_time = bool(node["real_time"])
-            self.rtf = float(node["real_time_factor"])
-            self.seed = int(node["seed"])
-            rate = float(node["publish_rate"])
-            objects_rate = float(node["objects_rate"])
-            self.clock_period = float(node["clock_period"])
-            self.queue_size = int(node["publisher_queue_size"])
-        except (SimConfigError, TypeError, ValueError) as err:
+        except ValueError as err:  # ParamError, SimConfigError
             rospy.logfatal(f"sim_robot: bad parameter: {err}")
             raise
+        self.real_time = node["real_time"]
+        self.rtf = node["real_time_factor"]
+        self.seed = node["seed"]
+        rate = node["publish_rate"]
+        objects_rate = node["objects_rate"]
+        self.clock_period = node["clock_period"]
+        self.queue_size = node["publisher_queue_size"]
         if min(rate, objects_rate, self.rtf, self.clock_period) <= 0:
             msg = (
                 f"{ns}publish_rate, {ns}objects_rate, {ns}real_time_factor and "
@@ -117,11 +119,11 @@ class SimRobotNode:
             raise ValueError(msg)
         self.publish_period = 1.0 / rate
         self.objects_period = 1.0 / objects_rate
-        self.frame = str(node["base_frame"])
-        self.publish_object_tf = bool(node["publish_object_tf"])
+        self.frame = node["base_frame"]
+        self.publish_object_tf = node["publish_object_tf"]
         self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
         self.resets = 0
-        rospy.set_param(str(node["robot_description_param"]), scene.robot_urdf_text(config.scene))
+        rospy.set_param(node["robot_description_param"], scene.robot_urdf_text(config.scene))
 
         self._lock = threading.Lock()
         self._command: ImpedanceCommand | None = None

@@ -14,7 +14,8 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.webcam import camera_info_msg, image_to_msg
-from teleimpedance.params import ParamError
+from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 from teleimpedance.tracking.cube import CubeError, CubeModel
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError
@@ -75,14 +76,15 @@ class VirtualWebcamNode:
     """
 
     def __init__(self) -> None:
-        p = {k: rospy.get_param(f"~{k}", v) for k, v in DEFAULTS.items()}
-        if float(p["rate"]) <= 0:
-            raise ParamError(f"{rospy.resolve_name('~rate')} must be > 0, got {p['rate']}")
+        params, ns = private_params()
+        p = params_from_defaults(DEFAULTS, params, ns)
+        if p["rate"] <= 0:
+            raise ParamError(f"{ns}rate must be > 0, got {p['rate']}")
         if p["calibration_file"]:
             model = CameraModel.from_ros_yaml(p["calibration_file"])
             self.model = CameraModel(model.width, model.height, model.K, np.zeros(5))
         else:
-            w, h = int(p["width"]), int(p["height"])
+            w, h = p["width"], p["height"]
             K = np.array([[p["fx"], 0, (w - 1) / 2.0], [0, p["fy"], (h - 1) / 2.0], [0, 0, 1.0]])
             self.model = CameraModel(w, h, K.astype(float))
         self.cube = CubeModel.from_yaml(p["cube_file"] or config_path("cube.yaml"))
@@ -91,16 +93,16 @@ class VirtualWebcamNode:
         )
         self.T_CWh = invert_T(self.extrinsics.T_WhC)
         options = RenderOptions(
-            background=int(p["background"]),
-            blur_sigma=float(p["blur_sigma"]),
-            noise_sigma=float(p["noise_sigma"]),
-            gain=float(p["gain"]),
-            shading=bool(p["shading"]),
+            background=p["background"],
+            blur_sigma=p["blur_sigma"],
+            noise_sigma=p["noise_sigma"],
+            gain=p["gain"],
+            shading=p["shading"],
         )
         self.renderer = CubeRenderer(
-            self.cube, self.model.K, self.model.width, self.model.height, options, int(p["seed"])
+            self.cube, self.model.K, self.model.width, self.model.height, options, p["seed"]
         )
-        self.timeout = float(p["hand_pose_timeout"])
+        self.timeout = p["hand_pose_timeout"]
         self.frame_id = self.extrinsics.child_frame
         self.info = camera_info_msg(self.model, self.frame_id)
         self.lock = threading.Lock()
@@ -111,7 +113,7 @@ class VirtualWebcamNode:
         rospy.Subscriber(
             "operator/hand_pose", PoseStamped, self.on_pose, queue_size=5, tcp_nodelay=True
         )
-        self.timer = rospy.Timer(rospy.Duration(1.0 / float(p["rate"])), self.on_timer)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer)
 
     def on_pose(self, msg: PoseStamped) -> None:
         q = msg.pose.orientation

@@ -14,6 +14,8 @@ import rospy
 from sensor_msgs.msg import CameraInfo, Image
 from sensor_msgs.srv import SetCameraInfo, SetCameraInfoResponse
 
+from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 
 DEFAULTS: dict[str, Any] = {
@@ -97,10 +99,10 @@ class WebcamNode:
     """
 
     def __init__(self) -> None:
-        params = {k: rospy.get_param(f"~{k}", v) for k, v in DEFAULTS.items()}
-        self.frame_id = str(params["frame_id"])
-        self.calibration_file = str(params["calibration_file"])
-        device = str(params["device"])
+        params = params_from_defaults(DEFAULTS, *private_params())
+        self.frame_id = params["frame_id"]
+        self.calibration_file = params["calibration_file"]
+        device = params["device"]
         source: int | str = int(device) if device.isdigit() else device
         if isinstance(source, str) and not os.path.exists(source):
             raise RuntimeError(
@@ -113,14 +115,12 @@ class WebcamNode:
                 f"{rospy.resolve_name('~device')}): is it plugged in and readable?"
             )
         if params["fourcc"]:
-            self.capture.set(
-                cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*str(params["fourcc"])[:4])
-            )
-        self.capture.set(cv2.CAP_PROP_FRAME_WIDTH, int(params["width"]))
-        self.capture.set(cv2.CAP_PROP_FRAME_HEIGHT, int(params["height"]))
-        self.capture.set(cv2.CAP_PROP_FPS, float(params["fps"]))
-        self.period = 1.0 / float(params["fps"])
-        self.nominal_fx = float(params["nominal_fx"])
+            self.capture.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*params["fourcc"][:4]))
+        self.capture.set(cv2.CAP_PROP_FRAME_WIDTH, params["width"])
+        self.capture.set(cv2.CAP_PROP_FRAME_HEIGHT, params["height"])
+        self.capture.set(cv2.CAP_PROP_FPS, params["fps"])
+        self.period = 1.0 / params["fps"]
+        self.nominal_fx = params["nominal_fx"]
         self.model: CameraModel | None = None
         self.lock = threading.Lock()
         self.pub_image = rospy.Publisher("camera/image_raw", Image, queue_size=2)
@@ -193,7 +193,7 @@ def main() -> None:
     rospy.init_node("webcam")
     try:
         node = WebcamNode()
-    except (RuntimeError, CameraModelError) as exc:
+    except (RuntimeError, CameraModelError, ParamError) as exc:
         rospy.logfatal(str(exc))
         sys.exit(1)
     try:
