@@ -116,3 +116,22 @@ def test_image_downscale_keeps_every_nth_pixel():
     assert out.header.stamp.secs == 7 and out.encoding == "rgb8"
     np.testing.assert_array_equal(np.frombuffer(out.data, np.uint8).reshape(3, 4, 3), img[::2, ::2])
     assert downscale(msg, 1) is msg
+
+
+def test_recorder_and_screen_yaml_files_match_the_node_defaults():
+    """Every key the two nodes read is in their YAML with the code's default (the recorder's
+    YAML names this project's task; the node's own default is none)."""
+    import yaml
+
+    from teleimpedance.nodes import demo_recorder, feedback_gui
+
+    config = Path(__file__).resolve().parents[1] / "src" / "teleimpedance" / "config"
+    for module, name, differs in (
+        (demo_recorder, "demo_recorder.yaml", {"task"}),
+        (feedback_gui, "feedback_gui.yaml", set()),
+    ):
+        data = yaml.safe_load((config / name).read_text())
+        assert set(data) == set(module.DEFAULTS), name
+        for key, value in module.DEFAULTS.items():
+            if key not in differs:
+                assert data[key] == value, f"{name}: {key}"

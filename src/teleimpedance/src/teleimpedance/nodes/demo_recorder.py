@@ -16,6 +16,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from std_srvs.srv import Trigger, TriggerResponse
 
+from teleimpedance.params import params_from_defaults
 from teleimpedance.recording.core import (
     ACTIVE_SUFFIX,
     Action,
@@ -28,6 +29,7 @@ from teleimpedance.recording.core import (
     start_metadata,
     stop_metadata,
 )
+from teleimpedance.ros.params import private_params
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
 
 DEFAULT_TOPICS = [
@@ -54,6 +56,26 @@ COMPRESSION = {
 # Cameras recorded at half resolution by default: 4x less bag and dataset (320x240 rgb8 at 30 Hz
 # is 50.8 GB per hour for two cameras), still above the 84-128 px images policies train on.
 DEFAULT_IMAGE_DOWNSCALE = 2
+
+# The node's parameters and their defaults (config/demo_recorder.yaml documents each).
+DEFAULTS: dict[str, Any] = {
+    "output_dir": "",
+    "prefix": "demo",
+    "topics": DEFAULT_TOPICS,
+    "image_topics": DEFAULT_IMAGE_TOPICS,
+    "image_downscale": DEFAULT_IMAGE_DOWNSCALE,
+    "compression": "none",
+    "chunk_threshold": 262144,
+    "flush_period": 0.5,
+    "min_free_space_mb": 500.0,
+    "queue_size": 2000,
+    "image_queue_size": 100,
+    "status_rate": 2.0,
+    "record_tf": False,
+    "task": "",
+    "operator": "",
+    "config": {},
+}
 
 
 def downscale(msg: Image, factor: int) -> Image:
@@ -115,27 +137,24 @@ class DemoRecorderNode:
     """
 
     def __init__(self) -> None:
-        p = rospy.get_param("~", {})
-        ns = rospy.get_name()
+        params, ns = private_params()
+        p = params_from_defaults(DEFAULTS, params, ns)
 
         def bad(name: str, why: str) -> ValueError:
-            return ValueError(f"{ns}/{name}: {why} (got {p.get(name)!r})")
+            return ValueError(f"{ns}{name}: {why} (got {p[name]!r})")
 
-        out = p.get("output_dir") or str(default_output_dir())
-        self.prefix = str(p.get("prefix", "demo"))
-        self.topics = [str(t) for t in p.get("topics", DEFAULT_TOPICS)]
-        self.image_topics = [str(t) for t in p.get("image_topics", DEFAULT_IMAGE_TOPICS)]
-        try:
-            self.factor = int(p.get("image_downscale", DEFAULT_IMAGE_DOWNSCALE))
-            self.chunk_threshold = int(p.get("chunk_threshold", 262144))
-            self.flush_period = float(p.get("flush_period", 0.5))
-            min_free = float(p.get("min_free_space_mb", 500.0)) * 1e6
-            queue_size = int(p.get("queue_size", 2000))
-            image_queue = int(p.get("image_queue_size", 100))
-            status_rate = float(p.get("status_rate", 2.0))
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{ns}: bad numeric parameter: {err}") from err
-        self.compression = str(p.get("compression", "none"))
+        out = p["output_dir"] or str(default_output_dir())
+        self.prefix = p["prefix"]
+        self.topics = [str(t) for t in p["topics"]]
+        self.image_topics = [str(t) for t in p["image_topics"]]
+        self.factor = p["image_downscale"]
+        self.chunk_threshold = p["chunk_threshold"]
+        self.flush_period = p["flush_period"]
+        min_free = p["min_free_space_mb"] * 1e6
+        queue_size = p["queue_size"]
+        image_queue = p["image_queue_size"]
+        status_rate = p["status_rate"]
+        self.compression = p["compression"]
         if self.compression not in COMPRESSION:
             raise bad("compression", "must be none, lz4 or bz2")
         if self.factor < 1:
@@ -144,9 +163,9 @@ class DemoRecorderNode:
             raise bad("flush_period", "flush_period and status_rate must be > 0")
         if self.chunk_threshold < 0 or min_free < 0:
             raise bad("chunk_threshold", "chunk_threshold and min_free_space_mb must be >= 0")
-        self.task = str(p.get("task", ""))
-        self.operator = str(p.get("operator", ""))
-        self.config = p.get("config", {})
+        self.task = p["task"]
+        self.operator = p["operator"]
+        self.config = p["config"]
         root = Path(__file__).resolve().parents[4]
         self.git = git_revision(root)
 
@@ -164,7 +183,7 @@ class DemoRecorderNode:
         # the recorder reacts to are deserialised from the raw message instead.
         self.subs = []
         record = list(self.topics)
-        if bool(p.get("record_tf", False)):
+        if p["record_tf"]:
             record += ["/tf", "/tf_static"]
         self.recorded = {rospy.resolve_name(t) for t in record + self.image_topics}
         self.control = {

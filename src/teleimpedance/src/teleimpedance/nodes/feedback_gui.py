@@ -14,7 +14,21 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from teleimpedance.gui import Layout, ScreenInfo, compose
+from teleimpedance.params import params_from_defaults
+from teleimpedance.ros.params import private_params
 from teleimpedance_msgs.msg import ImpedanceCommand, InterfaceState, TaskStatus, TrackingStatus
+
+DEFAULTS: dict[str, Any] = {
+    "view_width": 320,
+    "view_height": 240,
+    "panel_width": 320,
+    "status_height": 56,
+    "max_rate": 30.0,
+    "idle_rate": 5.0,
+    "force_max": 30.0,
+    "k_translational": [150.0, 1200.0],
+    "k_rotational": [10.0, 60.0],
+}
 
 
 def image_to_bgr(msg: Any) -> np.ndarray | None:
@@ -91,25 +105,24 @@ class FeedbackGuiNode:
     """
 
     def __init__(self) -> None:
-        p = rospy.get_param("~", {})
-        ns = rospy.get_name()
-        try:
-            self.layout = Layout(
-                int(p.get("view_width", 320)),
-                int(p.get("view_height", 240)),
-                int(p.get("panel_width", 320)),
-                int(p.get("status_height", 56)),
-            )
-            self.min_period = 1.0 / float(p.get("max_rate", 30.0))
-            idle_period = 1.0 / float(p.get("idle_rate", 5.0))
-            self.force_max = float(p.get("force_max", 30.0))
-            kt = [float(v) for v in p.get("k_translational", [150.0, 1200.0])]
-            kr = [float(v) for v in p.get("k_rotational", [10.0, 60.0])]
-        except (TypeError, ValueError, ZeroDivisionError) as err:
-            raise ValueError(f"{ns}: bad parameter: {err}") from err
+        params, ns = private_params()
+        p = params_from_defaults(DEFAULTS, params, ns)
+        self.layout = Layout(
+            p["view_width"], p["view_height"], p["panel_width"], p["status_height"]
+        )
         if min(self.layout.view_width, self.layout.view_height, self.layout.panel_width) < 64:
             raise ValueError(f"{ns}: view and panel sizes must be >= 64 px")
-        teleop = p.get("teleop", {}) or {}
+        if not (p["max_rate"] > 0 and p["idle_rate"] > 0):
+            raise ValueError(f"{ns}max_rate and {ns}idle_rate must be > 0 Hz")
+        self.min_period = 1.0 / p["max_rate"]
+        idle_period = 1.0 / p["idle_rate"]
+        self.force_max = p["force_max"]
+        try:
+            kt = [float(v) for v in p["k_translational"]]
+            kr = [float(v) for v in p["k_rotational"]]
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{ns}: bad parameter: {err}") from err
+        teleop = params.get("teleop", {}) or {}
         ft, fr = teleop.get("fsr_translational", {}), teleop.get("fsr_rotational", {})
         self.k_t = (float(ft.get("k_min", kt[0])), float(ft.get("k_max", kt[1])))
         self.k_r = (float(fr.get("k_min", kr[0])), float(fr.get("k_max", kr[1])))
