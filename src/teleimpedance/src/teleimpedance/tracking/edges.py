@@ -16,6 +16,7 @@ cost ~60 calls of per-call overhead (~0.2 ms a frame, more than the rest of the 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -194,6 +195,6 @@ def refine_markers_by_edges(
     return _refine(gray, c, int(samples), float(margin), float(max_shift), float(min_side))
 
 
-def refine_corners_by_edges(gray: np.ndarray, corners: np.ndarray, **kwargs: float) -> np.ndarray:
+def refine_corners_by_edges(gray: np.ndarray, corners: np.ndarray, **kwargs: Any) -> np.ndarray:
     """:func:`refine_markers_by_edges` for one marker: (4, 2) in, (4, 2) out."""
     return refine_markers_by_edges(gray, np.reshape(corners, (1, 4, 2)), **kwargs)[0]
