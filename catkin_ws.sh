@@ -5,7 +5,7 @@
 #                               packages (as root), the venv at .venv and the pinned PyPI packages
 #   ./catkin_ws.sh build        catkin_make with the venv's python
 #   ./catkin_ws.sh test [ARGS]  setup + build when needed, ruff, the whole pytest suite (ARGS go to pytest)
-#   ./catkin_ws.sh demo [ARGS]  the scripted, headless end-to-end demonstration (see README)
+#   ./catkin_ws.sh demo [ARGS]  the scripted, headless end-to-end demonstration (see docs/)
 #   ./catkin_ws.sh launch NAME [ARGS]   roslaunch launch/NAME.launch with the workspace sourced
 #   ./catkin_ws.sh shell        an interactive shell with the workspace sourced
 #   ./catkin_ws.sh run CMD...   run one command with the workspace sourced
