@@ -38,7 +38,15 @@ def test_platformio_project_pins_board_framework_and_libraries():
     assert any(d.startswith("m5stack/M5Unified@") for d in deps)
     assert all(re.search(r"@\d+\.\d+\.\d+$", d) for d in deps), "every library pinned"
     assert "gnu++17" in core2["build_flags"]
-    assert ini["env:native"]["platform"] == "native"
+    assert re.fullmatch(r"native@\d+\.\d+\.\d+", ini["env:native"]["platform"])
+    # PlatformIO Core itself is pinned, and the build page names the same versions.
+    pio = (FIRMWARE / "requirements-pio.txt").read_text()
+    pio_pin = re.search(r"^platformio==\d+\.\d+\.\d+$", pio, re.M)
+    assert pio_pin
+    doc = (FIRMWARE.parent / "docs" / "firmware.md").read_text()
+    assert f"`{pio_pin.group(0)}`" in doc
+    for pinned in [core2["platform"], ini["env:native"]["platform"], *deps]:
+        assert f"`{pinned.split('/')[-1]}`" in doc, f"docs/firmware.md does not name {pinned}"
 
 
 def test_app_keeps_the_link_settings_the_issue_asks_for():
