@@ -202,3 +202,14 @@ def test_cli_writes_the_stls_and_reports_errors_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope.yaml" in err[0]
     assert not (tmp_path / "x").exists()  # nothing written on error
+
+
+def test_hardware_guide_lists_the_parts_at_their_size(parts):
+    from teleimpedance.hardware.cad import print_oriented
+
+    guide = (ROOT / "docs" / "hardware.md").read_text()
+    for name in NAMES:
+        row = next(line for line in guide.splitlines() if line.startswith(f"| `{name}.stl` |"))
+        listed = [float(v) for v in row.split("|")[2].split("x")]
+        lo, hi = np.split(np.asarray(print_oriented(parts[name]).bounding_box()), 2)
+        assert listed == pytest.approx(list(hi - lo), abs=0.06), name
