@@ -213,3 +213,17 @@ def test_hardware_guide_lists_the_parts_at_their_size(parts):
         listed = [float(v) for v in row.split("|")[2].split("x")]
         lo, hi = np.split(np.asarray(print_oriented(parts[name]).bounding_box()), 2)
         assert listed == pytest.approx(list(hi - lo), abs=0.06), name
+
+
+def test_render_shows_the_parts_and_the_markers(parts, cube, tmp_path):
+    import matplotlib.image as mpimg
+
+    from teleimpedance.hardware.render import render_assembly
+
+    out = tmp_path / "assembly.png"
+    render_assembly(parts, cube, cube_placement(cube), out, view_size=(200, 280))
+    rgb = mpimg.imread(out)[..., :3]
+    blue = (rgb[..., 2] > rgb[..., 0] + 0.25) & (rgb[..., 2] > 0.4)  # the handle
+    orange = (rgb[..., 0] > rgb[..., 2] + 0.3) & (rgb[..., 0] > 0.5)  # tray and bezel
+    black = rgb.max(axis=2) < 0.12  # marker cells, FSR discs
+    assert blue.mean() > 0.01 and orange.mean() > 0.01 and black.mean() > 0.005

@@ -135,8 +135,11 @@ def render_assembly(
     placement: CubePlacement,
     path: str | Path,
     design: HandleDesign | None = None,
+    view_size: tuple[int, int] = (640, 900),
 ) -> None:
     """Draw the assembled handle from the operator's side and from the front into a PNG.
+
+    ``view_size`` is each view's rendered width and height [px] before cropping.
 
     The parts are rendered with pybullet's TinyRenderer (a z-buffer, so no depth-sorting
     artefacts), headless, then laid out with their titles by matplotlib.
@@ -178,7 +181,7 @@ def render_assembly(
                 ("operator's side: Core2 screen, thumb FSR (rotational)", [-0.55, 0.30, 0.28]),
                 ("front: index-finger FSR (translational)", [0.55, -0.30, 0.22]),
             )
-            images = [(t, _render_view(client, np.array(e), target, (640, 900))) for t, e in views]
+            images = [(t, _render_view(client, np.array(e), target, view_size)) for t, e in views]
     finally:
         pb.disconnect(client)
 
