@@ -399,14 +399,13 @@ def build_parts(design: HandleDesign, placement: CubePlacement) -> dict[str, Par
     z_core_bottom = z_core_top - P
     z_bottom = z_core_bottom - d["tray_bottom_wall"]
     tray = _box([x_front, -yo, z_bottom], [x_back, yo, z_top])
-    rib = 2.5
-    ribs = [
-        _box(
-            [x_front, sy * P / 2 - (rib if sy > 0 else 0), z_core_top],
-            [x_back - d["tray_back"], sy * P / 2 + (0 if sy > 0 else rib), z_core_top + rib],
+    rib = 2.5  # ribs along the side walls at the top of the Core2: it cannot slide into the bay
+    ribs = []
+    for sy in (-1, 1):
+        y0, y1 = sorted((sy * P / 2, sy * (P / 2 - rib)))
+        ribs.append(
+            _box([x_front, y0, z_core_top], [x_back - d["tray_back"], y1, z_core_top + rib])
         )
-        for sy in (-1, 1)
-    ]
     pocket = _box([x_front - 1.0, -P / 2, z_core_bottom], [x_back - d["tray_back"], P / 2, z_bay])
     tray = (tray - pocket) + _union(ribs)
     cuts = [_cyl_z(0.0, 0.0, z_bay - 0.5, z_top + 0.5, d["cable_channel_diameter"])]
@@ -419,6 +418,7 @@ def build_parts(design: HandleDesign, placement: CubePlacement) -> dict[str, Par
         cuts.append(
             _cyl_z(0.0, y, z_bottom - 0.5, z_core_bottom + 0.5, d["screw_head_diameter"] + 0.5)
         )
+    # Bezel screws in the side walls: two beside the wiring bay, two near the bottom.
     bezel_points = [
         (sy * (P / 2 + d["tray_wall"] / 2), z)
         for sy in (-1, 1)
