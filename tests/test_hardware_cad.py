@@ -187,7 +187,11 @@ def test_design_file_errors_name_the_file_and_the_key(tmp_path):
     with pytest.raises(HardwareError, match=r"handle.yaml: unknown keys \['grip_widht'\]"):
         load_design(bad)
     bad.write_text(yaml.safe_dump({"grip_width": -0.03}))
-    with pytest.raises(HardwareError, match="grip_width must be"):
+    with pytest.raises(HardwareError, match="grip_width must be") as info:
+        load_design(bad)
+    assert str(info.value).count("handle.yaml") == 1
+    bad.write_text(yaml.safe_dump({"grip_width": "wide"}))
+    with pytest.raises(HardwareError, match=r"handle.yaml: grip_width must be a number"):
         load_design(bad)
     bad.write_text(yaml.safe_dump({"grip_width": 0.02}))  # an 18 mm FSR no longer fits
     with pytest.raises(HardwareError, match="does not fit the grip"):

@@ -175,9 +175,9 @@ def load_design(path: str | Path | None = None) -> HandleDesign:
     if unknown:
         raise HardwareError(f"{path}: unknown keys {unknown}")
     try:
-        return dataclass_from_params(HandleDesign, data, prefix=f"{path}: ")
+        return dataclass_from_params(HandleDesign, data, prefix="")
     except (ParamError, HardwareError) as exc:
-        raise HardwareError(f"{path}: {exc}") from exc
+        raise HardwareError(f"{path}: {str(exc).removeprefix(': ')}") from exc
 
 
 @dataclass(frozen=True)
