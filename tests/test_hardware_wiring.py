@@ -6,9 +6,8 @@ import re
 from pathlib import Path
 
 import matplotlib.image as mpimg
-import numpy as np
 
-from teleimpedance.hardware.wiring import CHANNELS, RESISTOR, main
+from teleimpedance.hardware.wiring import CHANNELS, RESISTOR, main, png_source, source_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "docs" / "img" / "wiring.png"
@@ -29,15 +28,20 @@ def test_channels_are_the_firmware_pins_and_the_documented_divider():
     assert RESISTOR.startswith("3.3 k") and "3.3 kOhm" in firmware_doc
 
 
-def test_committed_diagram_is_drawn_by_the_source(tmp_path):
+def test_committed_diagram_is_drawn_by_the_current_source(tmp_path):
+    # The PNG carries the digest of the file that drew it (pixels would vary with fonts).
+    assert png_source(COMMITTED) == f"teleimpedance.hardware.wiring sha256={source_digest()}", (
+        "docs/img/wiring.png is stale: python -m teleimpedance.hardware.wiring"
+    )
     out = tmp_path / "wiring.png"
     assert main(["-o", str(out)]) == 0
+    assert png_source(out) == png_source(COMMITTED)
     fresh, committed = mpimg.imread(out), mpimg.imread(COMMITTED)
-    assert fresh.shape == committed.shape, "docs/img/wiring.png is stale: rerun the wiring script"
-    # Same library versions draw the same pixels; allow antialiasing noise, not a changed figure.
-    assert np.abs(fresh[..., :3] - committed[..., :3]).mean() < 0.002
-    # Something was drawn: dark strokes on a white page.
-    assert (fresh[..., :3].mean(axis=2) < 0.3).mean() > 0.005
+    # Something was drawn: dark strokes on a white page, about as large as the committed one.
+    rgb = fresh[..., :3]
+    assert rgb.mean() > 0.8 and (rgb.mean(axis=2) < 0.3).mean() > 0.005
+    assert abs(fresh.shape[0] - committed.shape[0]) < 50
+    assert abs(fresh.shape[1] - committed.shape[1]) < 50
 
 
 def test_wrong_extension_is_refused(tmp_path, capsys):

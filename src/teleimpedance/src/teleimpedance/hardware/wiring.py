@@ -12,10 +12,12 @@ Usage: ``python -m teleimpedance.hardware.wiring [-o docs/img/wiring.png]``.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from teleimpedance.hardware.cad import repository_root
 
@@ -92,14 +94,43 @@ def draw_wiring(path: str | Path, dpi: int = 150) -> None:
             d += elm.Ground().at(bottom)
         d += (
             elm.Label()
-            .at((9.0, gnd[1] - 3.0))
+            .at((0.0, gnd[1] - 2.6))
             .label(
-                "V(pin) = 3.3 V · R / (R + R_FSR): rises with the pressure "
-                "(no press: R_FSR > 1 MΩ, about 0 counts)",
+                "V(pin) = 3.3 V · R / (R + R_FSR): rises with the pressure\n"
+                "(untouched: R_FSR > 1 MΩ, about 0 counts)",
                 fontsize=10,
+                halign="left",
             )
         )
-        d.save(str(path), dpi=dpi, transparent=False)
+        d.config(bgcolor="white")
+        _write_image(d, Path(path), dpi)
+
+
+def source_digest() -> str:
+    """SHA-256 of this file: stored in the PNG, so a test can tell a stale diagram."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def _write_image(drawing: Any, path: Path, dpi: int) -> None:
+    if path.suffix.lower() == ".svg":
+        drawing.save(str(path), transparent=False)
+        return
+    from PIL import Image, PngImagePlugin
+
+    drawing.save(str(path), dpi=dpi, transparent=False)
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Source", f"teleimpedance.hardware.wiring sha256={source_digest()}")
+    with Image.open(path) as image:
+        image.load()
+    image.save(path, pnginfo=info)
+
+
+def png_source(path: str | Path) -> str | None:
+    """The ``Source`` text of a PNG written by :func:`draw_wiring` (None if absent)."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.text.get("Source") if hasattr(image, "text") else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
