@@ -17,6 +17,7 @@
   <arg name="output_dir" default="" doc="directory for the bags (empty: demos/ of the workspace)"/>
   <arg name="gui" default="true" doc="start feedback_gui (the operator's screen on feedback/image)"/>
   <arg name="rviz" default="false" doc="start rviz with rviz/teleimpedance.rviz"/>
+  <arg name="markers" default="$(arg rviz)" doc="publish the inspection markers (scene, poses, wrench, stiffness ellipsoid) on visualization/markers; default: with rviz"/>
   <arg name="static_image_topic" default="/static_camera/color/image_raw" doc="the static camera's image topic (e.g. a RealSense driver), shown on the screen as robot/static_camera/image_raw"/>
   <arg name="wrist_image_topic" default="/wrist_camera/color/image_raw" doc="the wrist camera's image topic, shown as robot/wrist_camera/image_raw"/>
   <arg name="teleop_overlay" default="$(find teleimpedance)/config/teleop_real.yaml" doc="teleop overlay for the real robot (stiffness ranges of franka's controller, speed, workspace)"/>
@@ -75,6 +76,10 @@
       <arg name="teleop_config" value="$(arg teleop_overlay)"/>
     </include>
   </group>
+
+  <include if="$(arg markers)" file="$(find teleimpedance)/launch/rviz_markers.launch">
+    <arg name="draw_table" value="false"/>
+  </include>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find teleimpedance)/rviz/teleimpedance.rviz"/>

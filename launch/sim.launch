@@ -8,6 +8,7 @@
   <arg name="camera" default="virtual" doc="virtual (render the cube at operator/hand_pose), webcam (a USB camera) or topic (an existing driver, see image_topic)"/>
   <arg name="interface" default="virtual" doc="virtual (virtual_m5 emulator) or device (a real M5Stack Core2 connects to the bridge)"/>
   <arg name="rviz" default="false" doc="start rviz with rviz/teleimpedance.rviz"/>
+  <arg name="markers" default="$(arg rviz)" doc="publish the inspection markers (scene, poses, wrench, stiffness ellipsoid) on visualization/markers; default: with rviz"/>
   <arg name="record" default="true" doc="start demo_recorder (one bag per teleop-on ... teleop-off)"/>
   <arg name="gui" default="true" doc="start feedback_gui (the operator's screen on feedback/image)"/>
   <arg name="seed" default="-1" doc="seed of the peg/hole start poses and of the scripted operator's variations; -1 = nominal"/>
@@ -67,6 +68,8 @@
     <param name="seed" value="$(arg seed)"/>
     <param name="exit_when_done" value="$(arg exit_when_done)"/>
   </node>
+
+  <include if="$(arg markers)" file="$(find teleimpedance)/launch/rviz_markers.launch"/>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
         args="-d $(find teleimpedance)/rviz/teleimpedance.rviz"/>

@@ -1,0 +1,1 @@
+"""ROS-free analyses of recorded demonstrations (the export's arrays in, verdicts out)."""
