@@ -34,6 +34,6 @@
 
   <include if="$(arg gui)" file="$(find teleimpedance)/launch/feedback_gui.launch"/>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" output="screen"
         args="-d $(find teleimpedance)/rviz/replay.rviz"/>
 </launch>

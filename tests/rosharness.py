@@ -181,3 +181,89 @@ class Collector:
 
     def close(self) -> None:
         self.sub.unregister()
+
+
+class XvfbDisplay:
+    """An Xvfb server on a free display number (for rviz and screenshots); ``env()`` points
+    ``DISPLAY`` at it and makes Mesa render in software."""
+
+    def __init__(self, size: str = "1400x900x24") -> None:
+        import random
+
+        for _ in range(200):
+            n = random.randint(100, 900)
+            if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
+                break
+        else:
+            raise RuntimeError("no free X display number")
+        self.display = f":{n}"
+        self.process = subprocess.Popen(
+            ["Xvfb", self.display, "-screen", "0", size, "-nolisten", "tcp"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        wait_for(
+            lambda: Path(f"/tmp/.X11-unix/X{n}").exists() or self.process.poll() is not None, 10
+        )
+        if self.process.poll() is not None:
+            raise RuntimeError(f"Xvfb {self.display} exited with {self.process.returncode}")
+
+    def env(self, base: Mapping[str, str] | None = None) -> dict[str, str]:
+        env = dict(base if base is not None else os.environ)
+        env.update(DISPLAY=self.display, LIBGL_ALWAYS_SOFTWARE="1")
+        return env
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+
+
+class LaunchProcess:
+    """``roslaunch FILE ARGS`` against a given master, logging to build/test_logs/NAME.log."""
+
+    def __init__(
+        self,
+        core: RosCore,
+        launch: Path,
+        args: Iterable[str] = (),
+        name: str = "launch",
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        LOG_DIR.mkdir(parents=True, exist_ok=True)
+        self.log_path = LOG_DIR / f"{name}.log"
+        self._log = open(self.log_path, "wb")
+        full_env = core.env()
+        full_env.update(env or {})
+        self.process = subprocess.Popen(
+            ["roslaunch", "--wait", str(launch), *args],
+            env=full_env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def log_text(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def stop(self, timeout: float = 30.0) -> int:
+        """SIGINT (roslaunch stops its nodes), SIGKILL to the group after ``timeout``."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait()
+        self._log.close()
+        return int(self.process.returncode)

@@ -100,7 +100,9 @@ def test_node_draws_scene_poses_wrench_and_a_known_stiffness_command(start_node,
     from teleimpedance_msgs.msg import ImpedanceCommand
 
     ns = "/mk_live"
-    proc = start_node("rviz_markers", name="mk_markers", args=[f"__ns:={ns}"], params={"rate": 20.0})
+    proc = start_node(
+        "rviz_markers", name="mk_markers", args=[f"__ns:={ns}"], params={"rate": 20.0}
+    )
     got: list[MarkerArray] = []
     lock = threading.Lock()
 

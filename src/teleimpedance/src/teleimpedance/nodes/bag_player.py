@@ -111,7 +111,7 @@ class BagPlayerNode:
             f"{self.rate:g}x from {self.start:g} s{', looping' if self.loop else ''}"
         )
         self.publish(state="playing", playing=str(playable))
-        self.child = subprocess.Popen(cmd, start_new_session=True)
+        self.child = subprocess.Popen(cmd)  # same process group: a group kill reaches it
         rospy.on_shutdown(self.stop)
         rc = self.child.wait()
         if not rospy.is_shutdown():
@@ -125,7 +125,7 @@ class BagPlayerNode:
             try:
                 self.child.wait(5)
             except subprocess.TimeoutExpired:
-                os.killpg(self.child.pid, signal.SIGKILL)
+                self.child.kill()
 
 
 def main() -> None:

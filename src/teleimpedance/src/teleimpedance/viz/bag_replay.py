@@ -61,7 +61,8 @@ class BagCheck:
     def missing_text(self) -> list[str]:
         """One line per missing stream."""
         return [
-            f"{self.path.name} has no {topic} messages: no {what}" for topic, what in self.missing
+            f"{self.path.name}: no messages on {topic}; the replay lacks {what}"
+            for topic, what in self.missing
         ]
 
 
