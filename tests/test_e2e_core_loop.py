@@ -9,6 +9,7 @@ import pytest
 import yaml
 from rosharness import ROOT
 
+from teleimpedance.analysis.impedance_check import check_demo, format_table
 from teleimpedance.operator.closed_loop import run_closed_loop
 from teleimpedance.operator.phases import phase_sequence, shows_four_phases, stiffness_levels
 from teleimpedance.teleop import TeleopConfig
@@ -31,6 +32,19 @@ def test_five_seeds_insert_with_four_phases_and_bounded_force():
         times = np.arange(len(r.stiffness)) / 100.0
         runs = phase_sequence(stiffness_levels(r.stiffness, lt, lr), times)
         assert shows_four_phases(runs), (seed, runs)
+        # The paper's four requirements, with phases segmented from gripper, peg and hole.
+        arrays = r.arrays()
+        report = check_demo(arrays)
+        assert report.passed, format_table(f"seed {seed}", report)
+        if seed == 0:
+            # The same demonstration with the carry commanded at low stiffness fails, on carry.
+            carry = next(v for v in report.phases if v.phase == "carry")
+            t = (arrays["time"] - arrays["time"][0]) / 1e9
+            low = arrays["actions/stiffness"].copy()
+            low[(t >= carry.start) & (t <= carry.end)] = [150.0] * 3 + [10.0] * 3
+            bad = check_demo({**arrays, "actions/stiffness": low})
+            assert bad.passed is False
+            assert [v.phase for v in bad.phases if not v.met] == ["carry"], format_table("", bad)
 
 
 @pytest.mark.slow

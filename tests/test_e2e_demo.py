@@ -26,6 +26,8 @@ import pytest
 import yaml
 from rosharness import ROOT
 
+from teleimpedance.analysis.impedance_check import check_demo as check_requirements
+from teleimpedance.analysis.impedance_check import format_table
 from teleimpedance.operator.phases import phase_sequence, shows_four_phases, stiffness_levels
 
 FORCE_BOUND = 40.0  # [N], see the module docstring
@@ -45,6 +47,17 @@ def check_demo(summary: dict) -> dict:
     t = (data["time"] - data["time"][0]) * 1e-9
     runs = phase_sequence(stiffness_levels(data["actions/stiffness"], lt, lr), t)
     assert shows_four_phases(runs), runs
+    # The paper's four requirements, checked from the dataset alone (and stored by the export).
+    arrays = {k: data[k] for k in data.files if not k.startswith("obs/images")}
+    report = check_requirements(arrays)
+    assert report.passed, format_table(summary["dataset"][0], report)
+    meta = json.loads(str(data["__meta__"]))
+    assert meta["impedance_requirements"]["passed"] is True, meta.get("impedance_requirements")
+    carry = next(v for v in report.phases if v.phase == "carry")
+    low = arrays["actions/stiffness"].copy()
+    low[(t >= carry.start) & (t <= carry.end)] = [150.0] * 3 + [10.0] * 3
+    bad = check_requirements({**arrays, "actions/stiffness": low})
+    assert [v.phase for v in bad.phases if not v.met] == ["carry"], format_table("carry low", bad)
     for name in ("plot", "screen"):
         assert Path(summary[name]).stat().st_size > 10_000, name
     return {"runs": runs}

@@ -12,6 +12,7 @@ ENTRY_POINTS = {
         "teleimpedance-export = teleimpedance.export.cli:main",
         "teleimpedance-plot = teleimpedance.export.plot:main",
         "teleimpedance-replay = teleimpedance.export.replay:main",
+        "teleimpedance-check-impedance = teleimpedance.analysis.impedance_check:main",
     ]
 }
 

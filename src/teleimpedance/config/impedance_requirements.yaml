@@ -23,11 +23,17 @@ phases:
 # How the phases are found in the recorded task state, gripper command and peg-hole distance.
 segmentation:
   lift_height: 0.01        # [m] peg centre this much above its first recorded height: lifted (carry starts)
-  near_hole_distance: 0.04 # [m] peg bottom to the hole's opening (horizontal axis distance and height above the rim) below this: near the hole
+  near_hole_lateral: 0.02  # [m] peg axis this close to the hole axis (horizontally) ...
+  near_hole_height: 0.1    # [m] ... with the peg's bottom at most this high above the rim: near the hole
   insertion_depth: 0.002   # [m] task/insertion_depth above this: inserting
 
 # The verdict of a phase.
 verdict:
   transition_margin: 0.5   # [s] left out at each end of a phase (the operator's reaction and the stiffness rate limit)
-  min_fraction: 0.6        # [1] share of the phase's (trimmed) samples that must meet the requirement
+  min_fraction:            # [1] share of the phase's (trimmed) samples that must meet the requirement
+    reach: 0.8
+    carry: 0.8
+    near_hole: 0.4         # lower: the operator lowers the impedance once over the hole and raises the
+                           # translational one again just before entering (the start of requirement 4)
+    insert: 0.8
   min_duration: 0.2        # [s] a phase shorter than this is judged on all its samples, untrimmed

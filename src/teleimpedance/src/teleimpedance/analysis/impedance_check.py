@@ -11,9 +11,9 @@ from the stiffness that is being judged):
 - ``reach``: from the first sample until the gripper is first commanded closed;
 - ``carry``: from the first sample after that closing at which the peg's centre is
   ``lift_height`` above its first recorded height, until the peg is first near the hole;
-- ``near_hole``: from the first sample after the lift at which the distance of the peg's bottom to
-  the hole's opening (``hypot(task/lateral axis distance, height above the rim)``) is below
-  ``near_hole_distance``, until the insertion starts;
+- ``near_hole``: from the first sample after the lift at which the peg's axis is within
+  ``near_hole_lateral`` of the hole's axis (horizontally) with its bottom at most
+  ``near_hole_height`` above the rim, until the insertion starts;
 - ``insert``: from the first sample with ``task/insertion_depth`` above ``insertion_depth`` until
   the gripper is commanded open again (or the end).
 
@@ -21,7 +21,7 @@ The grasp (gripper closed, peg not yet lifted) belongs to no phase. A phase that
 ``absent``, which fails the demonstration.
 
 Verdict of a phase: ``transition_margin`` seconds are left out at each of its ends (the operator's
-reaction and the teleop's stiffness rate limit), and the phase is ``met`` when at least
+reaction and the teleop's stiffness rate limit), and the phase is ``met`` when at least its
 ``min_fraction`` of the remaining samples are at the required level (a group's level: ``low`` when
 every axis is at or below ``low_max``, ``high`` when every axis is at or above ``high_min``).
 """
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -37,7 +38,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from teleimpedance.params import ParamError, ParamReader
 
@@ -54,11 +54,21 @@ class RequirementsConfigError(ParamError):
 _read = ParamReader(RequirementsConfigError)
 
 
-def default_config_path() -> Path:
-    """``config/impedance_requirements.yaml`` of the package (source tree or installed share)."""
-    from teleimpedance.sim.scene import default_config_path as sim_config
+CONFIG_NAME = "impedance_requirements.yaml"
 
-    return sim_config().with_name("impedance_requirements.yaml")
+
+def default_config_path() -> Path | None:
+    """``config/impedance_requirements.yaml`` of the package: the source tree's, else the one
+    installed under ``share/teleimpedance/config`` (``CMAKE_PREFIX_PATH``); None when neither
+    exists (a plain pip install of the export: the built-in defaults, equal to the YAML, apply)."""
+    source = Path(__file__).resolve().parents[3] / "config" / CONFIG_NAME
+    if source.is_file():
+        return source
+    for prefix in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep):
+        installed = Path(prefix) / "share" / "teleimpedance" / "config" / CONFIG_NAME
+        if prefix and installed.is_file():
+            return installed
+    return None
 
 
 @dataclass(frozen=True)
@@ -91,10 +101,13 @@ class RequirementsConfig:
         }
     )
     lift_height: float = 0.01
-    near_hole_distance: float = 0.04
+    near_hole_lateral: float = 0.02
+    near_hole_height: float = 0.1
     insertion_depth: float = 0.002
     transition_margin: float = 0.5
-    min_fraction: float = 0.6
+    min_fraction: Mapping[str, float] = field(
+        default_factory=lambda: {"reach": 0.8, "carry": 0.8, "near_hole": 0.4, "insert": 0.8}
+    )
     min_duration: float = 0.2
 
     @classmethod
@@ -131,22 +144,41 @@ class RequirementsConfig:
         seg = _read.section(d, "segmentation", prefix, required=True)
         ver = _read.section(d, "verdict", prefix, required=True)
         sp, vp = f"{prefix}segmentation/", f"{prefix}verdict/"
+        fractions = _read.section(ver, "min_fraction", vp, required=True)
         return cls(
             translational=groups["translational"],
             rotational=groups["rotational"],
             phases=phases,
             lift_height=_read.number(seg, "lift_height", sp, minimum=0.0),
-            near_hole_distance=_read.number(seg, "near_hole_distance", sp, minimum=1e-4),
+            near_hole_lateral=_read.number(seg, "near_hole_lateral", sp, minimum=1e-4),
+            near_hole_height=_read.number(seg, "near_hole_height", sp, minimum=0.0),
             insertion_depth=_read.number(seg, "insertion_depth", sp, minimum=0.0),
             transition_margin=_read.number(ver, "transition_margin", vp, minimum=0.0),
-            min_fraction=_read.number(ver, "min_fraction", vp, minimum=0.0, maximum=1.0),
+            min_fraction={
+                name: _read.number(fractions, name, f"{vp}min_fraction/", minimum=0.0, maximum=1.0)
+                for name in PHASES
+            },
             min_duration=_read.number(ver, "min_duration", vp, minimum=0.0),
         )
 
 
 def load_config(path: str | Path | None = None) -> RequirementsConfig:
-    """The requirements YAML (default: the package's) as a validated config."""
+    """The requirements YAML (default: the package's).
+
+    The built-in defaults (equal to the package's YAML, checked by a test) stand in when no path
+    is given and there is no YAML or no PyYAML: the export runs with rosbags, numpy and scipy
+    alone.
+    """
+    explicit = path is not None
     path = Path(path) if path is not None else default_config_path()
+    try:
+        import yaml
+    except ImportError:
+        if explicit:
+            raise
+        return RequirementsConfig()
+    if path is None:
+        return RequirementsConfig()
     with open(path, encoding="utf-8") as f:
         data = yaml.safe_load(f)
     if not isinstance(data, dict):
@@ -209,15 +241,16 @@ class RequirementsReport:
         }
 
 
-def peg_hole_distance(
+def peg_hole_offsets(
     peg_pose: np.ndarray, hole_pose: np.ndarray, insertion_depth: np.ndarray | None
-) -> np.ndarray:
-    """Distance of the peg's bottom to the hole's opening [m], per sample.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: the peg axis's horizontal distance to the hole axis, and the height of the
+    peg's bottom above the rim [m].
 
-    The horizontal part is the peg centre's distance to the hole's axis in the hole frame; the
-    vertical part is the height of the peg's bottom above the rim, which ``task/insertion_depth``
-    records as a negative depth (the sim reports ``-height`` above the rim). Without it, the peg
-    centre's height above the hole frame stands in.
+    The horizontal part is the peg centre's offset from the hole's axis in the hole frame. The
+    height is what ``task/insertion_depth`` records as a negative depth (the sim reports
+    ``-height`` above the rim, 0 or more once inside); without it, the peg centre's height above
+    the hole frame stands in.
     """
     from scipy.spatial.transform import Rotation
 
@@ -231,7 +264,7 @@ def peg_hole_distance(
         height = np.maximum(0.0, -np.asarray(insertion_depth, dtype=float))
     else:
         height = np.maximum(0.0, local[:, 2])
-    return np.hypot(lateral, height)
+    return lateral, height
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:
@@ -248,7 +281,8 @@ def segment(
     peg = np.asarray(arrays["obs/peg_pose"], dtype=float)
     depth = arrays.get("task/insertion_depth")
     depth_arr = np.asarray(depth, dtype=float) if depth is not None else None
-    dist = peg_hole_distance(peg, arrays["obs/hole_pose"], depth_arr)
+    lateral, height = peg_hole_offsets(peg, arrays["obs/hole_pose"], depth_arr)
+    near = (lateral < cfg.near_hole_lateral) & (height <= cfg.near_hole_height)
     i_close = _first(closed)
     spans: dict[str, tuple[int, int] | None] = dict.fromkeys(PHASES)
     spans["reach"] = (0, i_close if i_close is not None else n)
@@ -258,7 +292,7 @@ def segment(
     i_lift = _first(lifted & closed, i_close)
     if i_lift is None:
         return spans
-    i_near = _first(dist < cfg.near_hole_distance, i_lift)
+    i_near = _first(near, i_lift)
     i_insert = None
     if depth_arr is not None:
         i_insert = _first(depth_arr > cfg.insertion_depth, i_near if i_near is not None else i_lift)
@@ -316,7 +350,7 @@ def check_demo(
             if want != "any":
                 ok &= level[g][sel] == want
         fraction = float(ok.mean()) if len(sel) else 0.0
-        status = "met" if fraction >= cfg.min_fraction else "not met"
+        status = "met" if fraction >= cfg.min_fraction[name] else "not met"
         med = (
             float(np.median(k[i0:i1, :3].mean(axis=1))),
             float(np.median(k[i0:i1, 3:].mean(axis=1))),
@@ -332,12 +366,43 @@ def metadata_entry(arrays: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """What the export stores under ``impedance_requirements`` (never raises on bad data)."""
     try:
         return check_demo(arrays).to_dict()
-    except (OSError, ValueError, KeyError, IndexError) as err:
+    except Exception as err:  # a broken YAML or odd data must not cost the demonstration
         return {
             "passed": None,
             "reason": f"check failed: {type(err).__name__}: {err}",
             "phases": {},
         }
+
+
+PHASE_LABELS = {"reach": "(1) reach", "carry": "(2) carry", "near_hole": "(3) near hole",
+                "insert": "(4) insert"}  # fmt: skip
+
+
+def draw_on_axes(
+    axes: Sequence[Any], arrays: Mapping[str, np.ndarray], label_axis: int = 3
+) -> RequirementsReport:
+    """Shade the four phases on matplotlib ``axes`` whose x is seconds from the first sample:
+    green where the requirement is met, red where not; ``label_axis`` (Fig. 4's translational
+    stiffness) gets each phase's name, requirement and verdict. Returns the report (its
+    ``passed`` None: nothing drawn)."""
+    try:
+        report = check_demo(arrays)
+    except Exception as err:  # the figure is still worth having without the shading
+        return RequirementsReport(None, [], f"check failed: {type(err).__name__}: {err}")
+    for v in report.phases:
+        if v.status == "absent":
+            continue
+        colour = "tab:green" if v.met else "tab:red"
+        for ax in axes:
+            ax.axvspan(v.start, v.end, color=colour, alpha=0.08, lw=0)
+            ax.axvline(v.start, color=colour, lw=0.6, alpha=0.6)
+        req = f"{v.required['translational']} t / {v.required['rotational']} r"
+        axes[min(label_axis, len(axes) - 1)].annotate(
+            f"{PHASE_LABELS[v.phase]}\n{req}: {'met' if v.met else 'NOT MET'}",
+            xy=((v.start + v.end) / 2, 0.5), xycoords=("data", "axes fraction"),
+            ha="center", va="center", fontsize=6, color=colour,
+        )  # fmt: skip
+    return report
 
 
 def format_table(name: str, report: RequirementsReport) -> str:
@@ -386,6 +451,14 @@ def _inputs(path: Path, demo: str | None) -> list[tuple[str, Path, str | None]]:
     return [(demo or path.name.split(".")[0], path, demo)]
 
 
+def _yaml_errors() -> tuple[type[Exception], ...]:
+    try:
+        import yaml
+    except ImportError:
+        return ()
+    return (yaml.YAMLError,)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the requirements table of each demonstration; returns the exit code.
 
@@ -406,7 +479,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         cfg = load_config(args.config)
-    except (OSError, ValueError, yaml.YAMLError) as err:
+    except (OSError, ValueError, ImportError, *_yaml_errors()) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     rc = 0

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
 from teleimpedance.export.bagio import BagConnection, BagError, BagSource, open_bag
 from teleimpedance.export.msgdefs import MSG_DEFINITIONS
 
@@ -663,5 +664,6 @@ def _convert_open(
         topics={chosen[r].topic: smp.count for r, smp, _ in samplers.values()},
         t_start_ns=int(grid[0]),
         t_end_ns=int(grid[-1]),
+        impedance_requirements=impedance_requirements(arrays),
     )
     return Demo(demo_name(bag), bag, arrays, metadata, warnings)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.analysis.impedance_check import draw_on_axes as draw_impedance_requirements
 from teleimpedance.export.core import ConvertError, convert
 
 KEYS = (
@@ -66,6 +67,8 @@ def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
                     out["obs/" + key] = g["obs"][key][()]
             for key in g["action_dict"]:
                 out["actions/" + key] = g["action_dict"][key][()]
+            for key in g.get("task", {}):
+                out["task/" + key] = g["task"][key][()]
             return out
     return convert(path, images=False).arrays
 
@@ -146,6 +149,9 @@ def figure(a: dict[str, np.ndarray], title: str = "") -> object:
         ax.grid(True, alpha=0.3)
         if ax.lines:
             ax.legend(loc="upper left", fontsize=6, ncol=6, frameon=False)
+    report = draw_impedance_requirements(axes, a)
+    if report.passed is not None:
+        title = f"{title}{'  ' if title else ''}impedance requirements: {'met' if report.passed else 'NOT met'}"
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1, 0.985))

@@ -102,6 +102,7 @@ def summary(demo: Demo, file: str) -> dict[str, Any]:
         "success": bool(demo.arrays["success"]),
         "source_bag": str(demo.source),
         "recovered": bool(demo.metadata.get("recovered", False)),
+        "impedance_requirements": demo.metadata.get("impedance_requirements"),
         "keys": sorted(demo.arrays),
         "warnings": demo.warnings,
     }
@@ -174,6 +175,7 @@ def write_hdf5_group(demo: Demo, g: Any) -> None:
     g.attrs["source_bag"] = str(demo.source)
     g.attrs["success"] = bool(a["success"])
     g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
+    g.attrs["impedance_requirements"] = json.dumps(demo.metadata.get("impedance_requirements"))
 
 
 def split(

@@ -32,6 +32,10 @@ class LoopResult:
         stiffness: commanded stiffness per command step (N x 6).
         force: external force norm per command step [N].
         log: the operator's stage log.
+        time: sim time per command step [s].
+        gripper: gripper commanded closed per command step.
+        peg_pose, hole_pose: peg centre and hole frame per command step (N x 7, x y z qx qy qz qw).
+        insertion_depth: the sim's insertion depth per command step [m].
     """
 
     success: bool
@@ -42,6 +46,22 @@ class LoopResult:
     stiffness: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     force: np.ndarray = field(default_factory=lambda: np.zeros(0))
     log: list[str] = field(default_factory=list)
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gripper: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    peg_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    hole_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    insertion_depth: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The run under the dataset export's keys (``time`` in ns), as far as it has them."""
+        return {
+            "time": np.round(self.time * 1e9).astype(np.int64),
+            "actions/stiffness": self.stiffness,
+            "actions/gripper": self.gripper.astype(np.float64),
+            "obs/peg_pose": self.peg_pose,
+            "obs/hole_pose": self.hole_pose,
+            "task/insertion_depth": self.insertion_depth,
+        }
 
 
 def run_closed_loop(
@@ -93,6 +113,11 @@ def run_closed_loop(
     phases: list[str] = []
     stiff: list[np.ndarray] = []
     forces: list[float] = []
+    times: list[float] = []
+    closed: list[bool] = []
+    objects: list[np.ndarray] = []
+    depths: list[float] = []
+    gripper_closed = False
     act = None
     holding: bool | None = None
     i = 0
@@ -141,9 +166,15 @@ def run_closed_loop(
                 if out.gripper is not None:
                     g = out.gripper
                     sim.set_gripper(g.closed, g.width, g.force)
+                    gripper_closed = bool(g.closed)
                 phases.append(act.phase)
                 stiff.append(out.stiffness)
                 forces.append(float(np.linalg.norm(sim.wrench[:3])))
+                (pp, pq), (hp, hq) = sim.object_poses()
+                times.append(t)
+                closed.append(gripper_closed)
+                objects.append(np.concatenate([pp, pq, hp, hq]))
+                depths.append(sim.task_state().insertion_depth)
             sim.step(steps_per_cmd)
             i += 1
             if op.done:
@@ -158,6 +189,11 @@ def run_closed_loop(
             stiffness=np.array(stiff),
             force=np.array(forces),
             log=list(op.log),
+            time=np.array(times),
+            gripper=np.array(closed, dtype=bool),
+            peg_pose=np.array(objects).reshape(-1, 14)[:, :7],
+            hole_pose=np.array(objects).reshape(-1, 14)[:, 7:],
+            insertion_depth=np.array(depths),
         )
     finally:
         sim.close()
