@@ -26,6 +26,7 @@ DEFAULTS: dict[str, Any] = {
     "rate": 1.0,
     "start": 0.0,
     "loop": False,
+    "duration": 0.0,
     "reindex_dir": "",
 }
 
@@ -43,8 +44,9 @@ class BagPlayerNode:
             ``duration`` [s], ``state`` (checking, reindexing, playing, finished, error),
             ``error``.
 
-    Parameters: ~bag (path, required), ~rate (factor, 1), ~start (s into the bag, 0), ~loop
-        (bool, false), ~reindex_dir (path; "" = $ROS_HOME/teleimpedance_replay).
+    Parameters: ~bag (path, required), ~rate (factor, 1), ~start (s into the bag, 0),
+        ~duration (s of the bag to play, 0 = to the end), ~loop (bool, false),
+        ~reindex_dir (path; "" = $ROS_HOME/teleimpedance_replay).
     """
 
     def __init__(self) -> None:
@@ -54,6 +56,7 @@ class BagPlayerNode:
             raise ParamError(f"'{ns}bag' is required: the demonstration bag to replay")
         self.bag = Path(os.path.expanduser(p["bag"])).resolve()
         self.rate, self.start, self.loop = float(p["rate"]), float(p["start"]), p["loop"]
+        self.duration = float(p["duration"])
         ros_home = Path(os.environ.get("ROS_HOME", Path.home() / ".ros"))
         self.cache = Path(p["reindex_dir"] or ros_home / "teleimpedance_replay")
         self.status: dict[str, Any] = {"bag": str(self.bag), "state": "checking"}
@@ -101,7 +104,7 @@ class BagPlayerNode:
     def run(self) -> int:
         try:
             playable = self.prepare()
-            cmd = play_command(playable, self.rate, self.start, self.loop)
+            cmd = play_command(playable, self.rate, self.start, self.loop, self.duration)
         except (ReplayError, OSError, subprocess.TimeoutExpired) as err:
             rospy.logerr(f"replay: {err}")
             self.publish(state="error", error=str(err))

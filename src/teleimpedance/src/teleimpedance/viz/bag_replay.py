@@ -125,13 +125,20 @@ def reindex_command(path: Path, cache_dir: Path) -> tuple[list[str], Path, Path]
     return ["rosbag", "reindex", "-q", "--output-dir", str(cache_dir), str(path)], written, target
 
 
-def play_command(path: Path, rate: float, start: float, loop: bool) -> list[str]:
-    """``rosbag play --clock`` of ``path`` at ``rate`` from ``start`` seconds in."""
+def play_command(
+    path: Path, rate: float, start: float, loop: bool, duration: float = 0.0
+) -> list[str]:
+    """``rosbag play --clock`` of ``path`` at ``rate`` from ``start`` seconds in, ``duration``
+    seconds of it (0: to the end), over and over with ``loop``."""
     if not rate > 0:
         raise ReplayError(f"rate must be > 0, got {rate}")
     if start < 0:
         raise ReplayError(f"start must be >= 0 s, got {start}")
+    if duration < 0:
+        raise ReplayError(f"duration must be >= 0 s (0: to the end), got {duration}")
     cmd = ["rosbag", "play", "--clock", "-q", "-r", f"{rate:g}", "-s", f"{start:g}"]
+    if duration > 0:
+        cmd += ["-u", f"{duration:g}"]
     if loop:
         cmd.append("-l")
     return [*cmd, str(path)]
