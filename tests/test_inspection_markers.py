@@ -217,3 +217,26 @@ def test_marker_levels_come_from_the_requirements_yaml():
     req = load_config()
     style = mk.MarkerStyle()
     assert style.translational == req.translational and style.rotational == req.rotational
+
+
+def test_inspection_launch_files_have_documented_args_and_nothing_required():
+    import subprocess
+    import xml.etree.ElementTree as ET
+
+    files = [ROOT / "launch" / "replay.launch", ROOT / "src/teleimpedance/launch/rviz_markers.launch"]
+    for path in files:
+        root = ET.parse(path).getroot()
+        for arg in root.iter("arg"):
+            if "value" not in arg.attrib:
+                assert "default" in arg.attrib and arg.attrib.get("doc"), (path.name, arg.attrib)
+        for node in root.iter("node"):
+            assert node.attrib.get("required", "false") == "false", (path.name, node.attrib)
+    out = subprocess.run(
+        ["roslaunch", "--nodes", str(files[0]), "bag:=x.bag"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    names = {line.strip() for line in out.stdout.splitlines() if line.startswith("/")}
+    assert {"/bag_player", "/robot_state_publisher", "/rviz_markers", "/feedback_gui", "/rviz"} <= names

@@ -134,7 +134,10 @@ class RvizMarkersNode:
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_ee_pose, queue_size=1)
         rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
         rospy.Subscriber("sim/task", TaskStatus, self.on_task, queue_size=1)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer)
+        # reset=True: a replay that loops moves the clock back; the timer must go on, and rviz,
+        # which drops its markers on a jump back, gets them again (see on_timer).
+        self.last_stamp = rospy.Time(0)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer, reset=True)
         rospy.loginfo(f"rviz_markers: drawing in {self.frame} at up to {p['rate']:.0f} Hz")
 
     # ------------------------------------------------------------------ callbacks
@@ -192,9 +195,11 @@ class RvizMarkersNode:
         return out
 
     def on_timer(self, _event: Any) -> None:
-        if not self.dirty and self.published:
-            return
         stamp = rospy.Time.now()
+        jumped_back = stamp < self.last_stamp
+        self.last_stamp = stamp
+        if not self.dirty and self.published and not jumped_back:
+            return
         self.pub.publish(MarkerArray([to_marker(s, self.frame, stamp) for s in self.specs()]))
         self.published += 1
 

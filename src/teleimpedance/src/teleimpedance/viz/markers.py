@@ -247,7 +247,7 @@ def stiffness_markers(
             "text",
             top,
             IDENTITY,
-            (0.0, 0.0, 0.035),
+            (0.0, 0.0, 0.025),
             (1.0, 1.0, 1.0, 1.0),
             text=text,
         )
