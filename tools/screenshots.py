@@ -27,6 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+import numpy as np  # noqa: E402
 from rosharness import LaunchProcess, RosCore, XvfbDisplay, wait_for  # noqa: E402
 
 SIZE = (1400, 900)
@@ -49,7 +50,7 @@ def rviz_window_up(display: XvfbDisplay) -> bool:
     from PIL import ImageGrab
 
     corner = ImageGrab.grab(xdisplay=display.display).convert("L").crop((0, 0, 120, 20))
-    return sum(corner.getdata()) / (120 * 20) > 128
+    return float(np.asarray(corner).mean()) > 128
 
 
 def main(argv: list[str] | None = None) -> int:
