@@ -25,7 +25,7 @@ segmentation:
   lift_height: 0.01        # [m] peg centre this much above its first recorded height: lifted (carry starts)
   near_hole_lateral: 0.02  # [m] peg axis this close to the hole axis (horizontally) ...
   near_hole_height: 0.1    # [m] ... with the peg's bottom at most this high above the rim: near the hole
-  insertion_depth: 0.002   # [m] task/insertion_depth above this: inserting
+  entry_height: 0.006      # [m] peg over the opening with its bottom at most this above the rim (or in the hole): inserting
 
 # The verdict of a phase.
 verdict:
@@ -33,7 +33,6 @@ verdict:
   min_fraction:            # [1] share of the phase's (trimmed) samples that must meet the requirement
     reach: 0.8
     carry: 0.8
-    near_hole: 0.4         # lower: the operator lowers the impedance once over the hole and raises the
-                           # translational one again just before entering (the start of requirement 4)
+    near_hole: 0.7         # lower: the operator lowers the impedance only once over the hole
     insert: 0.8
   min_duration: 0.2        # [s] a phase shorter than this is judged on all its samples, untrimmed

@@ -14,8 +14,10 @@ from the stiffness that is being judged):
 - ``near_hole``: from the first sample after the lift at which the peg's axis is within
   ``near_hole_lateral`` of the hole's axis (horizontally) with its bottom at most
   ``near_hole_height`` above the rim, until the insertion starts;
-- ``insert``: from the first sample with ``task/insertion_depth`` above ``insertion_depth`` until
-  the gripper is commanded open again (or the end).
+- ``insert``: from the first sample at which the peg is at the hole's entry (its axis within
+  ``near_hole_lateral`` of the hole's, its bottom at most ``entry_height`` above the rim, or
+  below it: ``task/insertion_depth >= -entry_height``) until the gripper is commanded open
+  again (or the end).
 
 The grasp (gripper closed, peg not yet lifted) belongs to no phase. A phase that never starts is
 ``absent``, which fails the demonstration.
@@ -103,10 +105,10 @@ class RequirementsConfig:
     lift_height: float = 0.01
     near_hole_lateral: float = 0.02
     near_hole_height: float = 0.1
-    insertion_depth: float = 0.002
+    entry_height: float = 0.006
     transition_margin: float = 0.5
     min_fraction: Mapping[str, float] = field(
-        default_factory=lambda: {"reach": 0.8, "carry": 0.8, "near_hole": 0.4, "insert": 0.8}
+        default_factory=lambda: {"reach": 0.8, "carry": 0.8, "near_hole": 0.7, "insert": 0.8}
     )
     min_duration: float = 0.2
 
@@ -152,7 +154,7 @@ class RequirementsConfig:
             lift_height=_read.number(seg, "lift_height", sp, minimum=0.0),
             near_hole_lateral=_read.number(seg, "near_hole_lateral", sp, minimum=1e-4),
             near_hole_height=_read.number(seg, "near_hole_height", sp, minimum=0.0),
-            insertion_depth=_read.number(seg, "insertion_depth", sp, minimum=0.0),
+            entry_height=_read.number(seg, "entry_height", sp, minimum=0.0),
             transition_margin=_read.number(ver, "transition_margin", vp, minimum=0.0),
             min_fraction={
                 name: _read.number(fractions, name, f"{vp}min_fraction/", minimum=0.0, maximum=1.0)
@@ -295,7 +297,8 @@ def segment(
     i_near = _first(near, i_lift)
     i_insert = None
     if depth_arr is not None:
-        i_insert = _first(depth_arr > cfg.insertion_depth, i_near if i_near is not None else i_lift)
+        at_entry = (depth_arr >= -cfg.entry_height) & (lateral < cfg.near_hole_lateral)
+        i_insert = _first(at_entry, i_near if i_near is not None else i_lift)
     i_carry_end = next((i for i in (i_near, i_insert) if i is not None), n)
     spans["carry"] = (i_lift, i_carry_end)
     if i_near is not None:
