@@ -2,7 +2,7 @@
 
 A short demonstration is recorded first, on a master of its own (the replay sets the global
 ``/use_sim_time``): the simulated Panda with its cameras, the real ``demo_recorder``, and an
-operator process (``tests/helpers/replay_operator.py``) sending impedance commands that move the
+operator process (``tests/replay_nodes/replay_operator.py``) sending impedance commands that move the
 hand with the stiffness rising from low to high. One recording is closed normally; a second one is
 cut by SIGKILL of the recorder (an unindexed ``.bag.active``). Then:
 
@@ -35,7 +35,7 @@ from teleimpedance.viz.markers import MarkerStyle
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
-HELPERS = ROOT / "tests" / "helpers"
+REPLAY_NODES = ROOT / "tests" / "replay_nodes"
 REPLAY = ROOT / "launch" / "replay.launch"
 SIM_ROBOT = ROOT / "src" / "teleimpedance" / "launch" / "sim_robot.launch"
 LINKS = [f"panda_link{i}" for i in range(1, 8)] + [
@@ -56,7 +56,7 @@ def _topics(core: RosCore) -> set[str]:
 
 
 def _operate(core: RosCore, seconds: float, keep_open: bool = False) -> None:
-    args = [sys.executable, str(HELPERS / "replay_operator.py"), "--seconds", str(seconds)]
+    args = [sys.executable, str(REPLAY_NODES / "replay_operator.py"), "--seconds", str(seconds)]
     out = subprocess.run(
         [*args, *(["--keep-open"] if keep_open else [])],
         env=core.env(),
@@ -137,7 +137,7 @@ def test_replay_launch_shows_the_recorded_demo_in_rviz(recorded):
     try:
         wait_for(lambda: {"/visualization/markers", "/clock"} <= _topics(core), 60)
         probe = subprocess.run(
-            [sys.executable, str(HELPERS / "replay_probe.py"), "--seconds", "25"],
+            [sys.executable, str(REPLAY_NODES / "replay_probe.py"), "--seconds", "25"],
             env=core.env(),
             capture_output=True,
             text=True,
