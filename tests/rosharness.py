@@ -162,7 +162,12 @@ def _param_text(value: Any) -> str:
         return value
     import yaml
 
-    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
+    return (
+        yaml.safe_dump(value, default_flow_style=True, width=1 << 30)
+        .strip()
+        .removesuffix("...")
+        .strip()
+    )
 
 
 class Collector:

@@ -20,7 +20,9 @@ def test_default_bounds_are_the_teleop_limits():
     cfg = TeleopConfig()
     assert space.low[:3].tolist() == list(cfg.workspace_min)
     assert space.high[:3].tolist() == list(cfg.workspace_max)
-    assert space.low[7] == cfg.fsr_translational.k_min and space.high[12] == cfg.fsr_rotational.k_max
+    assert (
+        space.low[7] == cfg.fsr_translational.k_min and space.high[12] == cfg.fsr_rotational.k_max
+    )
     assert len(ACTION_NAMES) == ACTION_DIM == 14
 
 

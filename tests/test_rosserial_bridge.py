@@ -164,6 +164,15 @@ class ScriptedDevice:
             self.sock.close()
 
 
+def _contract(publish=(), subscribe=(), param_namespace="~device") -> dict:
+    """A device contract allowing std_msgs/String topics (the scripted devices' own)."""
+    return {
+        "publish": {t: {"type": "std_msgs/String"} for t in publish},
+        "subscribe": {t: {"type": "std_msgs/String"} for t in subscribe},
+        "param_namespace": param_namespace,
+    }
+
+
 def _string_payload(text: str) -> bytes:
     raw = text.encode()
     return len(raw).to_bytes(4, "little") + raw
@@ -175,8 +184,9 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
 
     ns = "/t_script"
     port = free_port()
-    rospy.set_param(f"{ns}/gains", [1, 2, 3])
-    rospy.set_param(f"{ns}/mixed", {"a": 1})
+    rospy.set_param(f"{ns}/m5_bridge_script/device/gains", [1, 2, 3])
+    rospy.set_param(f"{ns}/m5_bridge_script/device/mixed", {"a": 1})
+    rospy.set_param(f"{ns}/secret", 42)
     bridge = start_node(
         "m5_bridge",
         name="m5_bridge_script",
@@ -186,6 +196,7 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
             "silent_timeout": 1.5,
             "device_name": "dev",
             "allowed_addresses": ["127.0.0.1"],
+            "contract": _contract(["dev/chatter", "dev/bad"], ["dev/cmd"]),
         },
     )
     connected = Collector(f"{ns}/interface/connected", Bool)
@@ -251,6 +262,12 @@ def test_scripted_device_md5_oversize_params_logs_silence(test_node, start_node)
         wait_for(lambda: dev.node.last_param is not None, 2.0)
         assert dev.node.last_param == layouts.RequestParamResponse()
         assert time.monotonic() - t0 < 0.9, "answered before the device's 1 s timeout"
+    # Outside the device namespace: refused (empty answer at once), counted.
+    for name in ("/t_script/secret", "../secret", "/t_script/m5_bridge_script/devicex"):
+        dev.call(dev.node.request_param, name)
+        wait_for(lambda: dev.node.last_param is not None, 2.0)
+        assert dev.node.last_param == layouts.RequestParamResponse()
+    wait_for(lambda: diagnostics_value(ns, "refused_params") == 3, 5.0)
 
     # Device log -> rosout at its level with the device prefix.
     dev.call(dev.node.log, layouts.WARN, "battery low")
@@ -388,7 +405,11 @@ def test_two_devices_side_by_side_and_oldest_replaced(test_node, start_node):
         "m5_bridge",
         name="m5_bridge_multi",
         args=[f"__ns:={ns}"],
-        params={"port": port, "max_devices": 2},
+        params={
+            "port": port,
+            "max_devices": 2,
+            "contract": _contract(["dev/chatter"], ["dev/cmd"]),
+        },
     )
     chatter = Collector(f"{ns}/dev/chatter", String)
     inbox: dict[int, list[bytes]] = {0: [], 1: [], 2: []}
@@ -424,7 +445,11 @@ def test_two_devices_side_by_side_and_oldest_replaced(test_node, start_node):
         return bool(inbox[0]) and bool(inbox[1])
 
     wait_for(both_got, 5.0, interval=0.1)
-    # A third connection replaces the oldest session; the second keeps running.
+    # A third connection replaces only a silent session: the first goes silent, the second keeps
+    # streaming and is not disturbed.
+    devs[0].paused.set()
+    devs[1].publish_every = (0, _string_payload("stream"), 0.02)
+    time.sleep(1.2)
     devs.append(ScriptedDevice(factory_for(2), sock=wait_for(lambda: _try_connect(port), 5.0)))
     wait_for(lambda: devs[2].node.configured, 10.0)
     devs[0].thread.join(5.0)

@@ -141,7 +141,9 @@ class ActionSpace:
         raw = np.asarray(raw, dtype=np.float64).reshape(-1, ACTION_DIM)
         if len(raw) == 0:
             return self
-        return ActionSpace(np.minimum(self.low, raw.min(axis=0)), np.maximum(self.high, raw.max(axis=0)))
+        return ActionSpace(
+            np.minimum(self.low, raw.min(axis=0)), np.maximum(self.high, raw.max(axis=0))
+        )
 
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Raw actions (..., ACTION_DIM) -> ``[-1, 1]`` (values outside the bounds map outside)."""
@@ -154,9 +156,7 @@ class ActionSpace:
         return self.low + (normalized + 1.0) * 0.5 * (self.high - self.low)
 
 
-def raw_actions(
-    pose: np.ndarray, stiffness: np.ndarray, gripper_closed: np.ndarray
-) -> np.ndarray:
+def raw_actions(pose: np.ndarray, stiffness: np.ndarray, gripper_closed: np.ndarray) -> np.ndarray:
     """Stack the dataset's ``actions/pose`` (N,7), ``actions/stiffness`` (N,6) and
     ``actions/gripper`` (N,) into raw action rows (N, ACTION_DIM), quaternions made continuous."""
     pose = np.asarray(pose, dtype=np.float64)

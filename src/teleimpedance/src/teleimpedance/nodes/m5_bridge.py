@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import select
 import socket
 import threading
@@ -18,6 +19,13 @@ from teleimpedance.params import dataclass_from_params
 from teleimpedance.ros import rosserial_msgs
 from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial import layouts
+from teleimpedance.rosserial.contract import (
+    DEFAULT_CONTRACT,
+    ContractError,
+    DeviceContract,
+    TopicRule,
+    range_violation,
+)
 from teleimpedance.rosserial.layouts import TopicInfo
 from teleimpedance.rosserial.session import (
     ACTIVE,
@@ -60,6 +68,10 @@ class BridgeConfig:
     validate_payloads: bool = True
     batch_publish: bool = True
     diagnostics_rate: float = 1.0
+    admission_timeout: float = 3.0
+    takeover_silence: float = 1.0
+    max_pending: int = 8
+    contract: dict = field(default_factory=lambda: copy.deepcopy(DEFAULT_CONTRACT))
 
     @classmethod
     def from_params(cls) -> BridgeConfig:
@@ -97,6 +109,19 @@ class BridgeConfig:
                 raise bad(key, "must be >= 1")
         if not self.diagnostics_rate > 0:
             raise bad("diagnostics_rate", "must be > 0 Hz")
+        for key in ("admission_timeout", "takeover_silence"):
+            if not getattr(self, key) > 0:
+                raise bad(key, "must be > 0 s")
+        if self.max_pending < 1:
+            raise bad("max_pending", "must be >= 1")
+        self.device_contract()
+
+    def device_contract(self) -> DeviceContract:
+        """The parsed ``~contract``; ValueError naming the parameter when malformed."""
+        try:
+            return DeviceContract.from_mapping(self.contract, rospy.resolve_name("~contract"))
+        except ContractError as exc:
+            raise ValueError(f"parameter {exc}") from None
 
     def session_config(self) -> SessionConfig:
         return SessionConfig(
@@ -169,6 +194,12 @@ class _Link:
     announced: bool = False
     closed: bool = False
     pending: dict[str, list[bytes]] = field(default_factory=dict)  # topic -> payloads to publish
+    topics: dict[int, str] = field(default_factory=dict)  # device id -> resolved ROS topic
+    rules: dict[int, TopicRule] = field(default_factory=dict)  # device publisher id -> its rule
+    admitted: bool = False  # a newcomer stays a candidate until admitted (never disturbs others)
+    deferred: list[tuple[str, TopicInfo, Any]] = field(default_factory=list)  # until admitted
+    started: float = 0.0  # monotonic time of the connection [s]
+    released: bool = False  # its candidate slot (~max_pending) was given back
 
 
 class _LinkHandler:
@@ -185,14 +216,14 @@ class _LinkHandler:
     def open_endpoint(self, kind: str, info: TopicInfo) -> str | None:
         return self.node._open_endpoint(self.link, kind, info)
 
-    def device_data(self, info: TopicInfo, payload: bytes) -> None:
-        self.node._device_data(self.link, info, payload)
+    def device_data(self, info: TopicInfo, payload: bytes) -> bool:
+        return self.node._device_data(self.link, info, payload)
 
     def device_log(self, level: int, text: str) -> None:
         _LOGGERS.get(level, rospy.loginfo)(f"[{self.node.config.device_name}] {text}")
 
     def get_param(self, name: str) -> object:
-        return rospy.get_param(name, None)
+        return self.node._device_param(self.link, name)
 
     def event(self, level: str, text: str) -> None:
         {"debug": rospy.logdebug, "info": rospy.loginfo, "warn": rospy.logwarn}.get(
@@ -206,9 +237,21 @@ class M5Bridge:
     Publishers and subscribers are created from the device's TopicInfo with the real genpy
     classes after an md5 check; time requests are answered at once with ROS time; parameter
     requests always get an answer; device logs go to rosout prefixed ``[device_name]``; tx-stop is
-    sent once on shutdown. One device at a time by default (``~max_devices``): a new connection
-    (allowed by ``~allowed_addresses``) takes over from the oldest one, so a device that
-    reconnects after a WiFi drop is served at once.
+    sent once on shutdown.
+
+    What a device may do is ``~contract`` (:mod:`teleimpedance.rosserial.contract`): endpoints
+    outside it are refused with one error naming the device, topic and type (``refused_contract``
+    in diagnostics), published fields outside their documented range are dropped
+    (``out_of_range``), parameters are read only under the contract's namespace
+    (``refused_params``). The contract's publishers and subscribers exist from the start, so the
+    first message of the first session reaches subscribers that connected before it.
+
+    Admission: a connection (allowed by ``~allowed_addresses``) is a candidate until it declares an
+    endpoint the contract allows; it is then admitted if fewer than ``~max_devices`` sessions are
+    live, or it replaces the oldest live session that has sent nothing for
+    ``~takeover_silence`` (a device reconnecting after a WiFi drop). A candidate not admitted
+    within ``~admission_timeout`` of connecting is closed; a live, healthy session is never
+    disturbed by a newcomer (``refused_admissions``).
 
     Subscribed topics:
         any topic the device declares as subscriber (ours: ``interface/haptic``, std_msgs/Float32),
@@ -242,6 +285,11 @@ class M5Bridge:
         ~batch_publish (bool, true): hand all messages of one read to each subscriber connection
         in one write (rospy internals; falls back to one publish per message).
         ~diagnostics_rate (float, Hz, 1.0).
+        ~admission_timeout (float, s, 3.0): a connection not admitted this long after connecting
+        is closed. ~takeover_silence (float, s, 1.0): a live session silent this long may be
+        replaced by an admitted newcomer. ~max_pending (int, 8): candidates at once; more
+        connections are closed at once.
+        ~contract (dict): the device contract (see config/m5_bridge.yaml).
     """
 
     def __init__(self, config: BridgeConfig) -> None:
@@ -259,7 +307,15 @@ class M5Bridge:
             "rejected_connections": 0,
             "payload_errors": 0,
             "tx_wrong_type": 0,
+            "refused_contract": 0,
+            "refused_params": 0,
+            "out_of_range": 0,
+            "refused_admissions": 0,
+            "pending_frames": 0,
         }
+        self.contract = config.device_contract()
+        self._param_ns = rospy.resolve_name(self.contract.param_namespace)
+        self._pending_links = 0
         self._warned: set[str] = set()
         self._shutdown_done = False
         self._stop = threading.Event()
@@ -267,6 +323,14 @@ class M5Bridge:
         self._connected_pub = rospy.Publisher("interface/connected", Bool, queue_size=1, latch=True)
         self._update_connected()
         self._diag_pub = rospy.Publisher("diagnostics", DiagnosticArray, queue_size=5)
+        self._create_contract_endpoints()
+        rospy.loginfo(
+            "m5_bridge: device contract: publish "
+            + (", ".join(f"{r.topic} [{r.message_type}]" for r in self.contract.publish) or "-")
+            + "; subscribe "
+            + (", ".join(f"{r.topic} [{r.message_type}]" for r in self.contract.subscribe) or "-")
+            + f"; parameters under {self._param_ns}"
+        )
         rospy.on_shutdown(self.shutdown)
         if config.transport == "tcp":
             self._server = self._listen()
@@ -339,6 +403,20 @@ class M5Bridge:
                 )
                 conn.close()
                 continue
+            with self._lock:
+                busy = self._pending_links >= self.config.max_pending
+                if not busy:
+                    self._pending_links += 1
+            if busy:
+                self._extra["refused_admissions"] += 1
+                self._warn_once(
+                    "pending_full",
+                    f"m5_bridge: closing connection from {peer}: {self.config.max_pending} "
+                    "connections already waiting for admission (~max_pending; further ones only "
+                    "counted in refused_admissions)",
+                )
+                conn.close()
+                continue
             self._configure_socket(conn)
             link = _Link(_TcpTransport(conn, peer))
             threading.Thread(
@@ -386,19 +464,19 @@ class M5Bridge:
         link.session = HostSession(
             link.transport.write, _LinkHandler(self, link), self.config.session_config()
         )
-        with self._lock:
-            self._links.append(link)
-            self._extra["sessions"] += 1
-            excess = len(self._links) - self.config.max_devices
-            replaced = self._links[:excess] if excess > 0 else []
-        for old in replaced:  # takeover: the oldest session gives way (half-open WiFi)
-            self._end_link(old, f"replaced by a new connection from {link.transport.name}")
+        link.started = time.monotonic()
+        is_tcp = isinstance(link.transport, _TcpTransport)
+        if not is_tcp:
+            link.admitted = True  # a serial port is one device by construction
+            with self._lock:
+                self._links.append(link)
+                self._extra["sessions"] += 1
         if not getattr(link.transport, "quiet", False):
-            rospy.loginfo(f"m5_bridge: session started on {link.transport.name}")
+            rospy.loginfo(f"m5_bridge: connection on {link.transport.name}")
         session = link.session
         reason: str | None = None
         try:
-            session.start(time.monotonic())
+            session.start(link.started)
             while reason is None and not link.closed and not self._stop.is_set():
                 data = link.transport.read(0.05)
                 now = time.monotonic()
@@ -408,10 +486,13 @@ class M5Bridge:
                 if data:
                     session.feed(data, now)
                     self._flush(link)
-                if not link.announced and session.state == ACTIVE:
+                if not link.admitted:
+                    reason = self._try_admit(link, now)
+                if link.admitted and not link.announced and session.state == ACTIVE:
                     link.announced = True
                     self._update_connected()
-                reason = session.poll(now)
+                if reason is None:
+                    reason = session.poll(now)
                 self._flush(link)  # frames a deadline rescan recovered
         except OSError as exc:
             reason = f"transport error: {exc}"
@@ -429,7 +510,59 @@ class M5Bridge:
         self._end_link(link, reason)
         return reason
 
+    # -- admission ------------------------------------------------------------------------------
+    def _try_admit(self, link: _Link, now: float) -> str | None:
+        """Admit a candidate that declared an allowed endpoint, if it disturbs no healthy
+        session; returns a close reason once its admission window has passed."""
+        assert link.session is not None
+        if link.deferred:
+            with self._lock:
+                live = [lk for lk in self._links if not lk.closed]
+                victim = None
+                if len(live) >= self.config.max_devices:
+                    silent = [
+                        lk
+                        for lk in live
+                        if lk.session is not None
+                        and now - lk.session.last_rx > self.config.takeover_silence
+                    ]
+                    victim = silent[0] if silent else None
+                admit = len(live) < self.config.max_devices or victim is not None
+                if admit:
+                    link.admitted = True
+                    self._links.append(link)
+                    self._extra["sessions"] += 1
+                    self._release_pending(link)
+            if admit:
+                if victim is not None:
+                    self._end_link(
+                        victim,
+                        f"replaced by a new connection from {link.transport.name} (silent for "
+                        f"{now - victim.session.last_rx:.1f} s)",
+                    )
+                deferred, link.deferred = link.deferred, []
+                for kind, info, cls in deferred:
+                    self._create_endpoint(link, kind, info, cls)
+                rospy.loginfo(f"m5_bridge: session started on {link.transport.name}")
+                return None
+        if now - link.started > self.config.admission_timeout:
+            self._extra["refused_admissions"] += 1
+            why = (
+                "a live session is healthy"
+                if link.deferred
+                else "no endpoint the device contract allows was declared"
+            )
+            return f"not admitted within {self.config.admission_timeout:.1f} s: {why}"
+        return None
+
+    def _release_pending(self, link: _Link) -> None:
+        with self._lock:
+            if isinstance(link.transport, _TcpTransport) and not link.released:
+                link.released = True
+                self._pending_links -= 1
+
     def _end_link(self, link: _Link, reason: str) -> None:
+        self._release_pending(link)
         with self._lock:
             if link.closed:
                 return
@@ -446,13 +579,18 @@ class M5Bridge:
         except OSError:
             pass
         self._update_connected()
+        text = f"m5_bridge: session on {link.transport.name} ended: {reason}"
+        if not link.admitted:
+            # A connect flood must not flood the log: candidates are counted, reported every 10 s.
+            rospy.logwarn_throttle(10.0, f"{text} (such refusals are reported every 10 s)")
+            return
         # A serial port with no device answering would otherwise log every silent_timeout.
         log = (
             rospy.logdebug
             if getattr(link.transport, "quiet", False) and not link.announced
             else rospy.logwarn
         )
-        log(f"m5_bridge: session on {link.transport.name} ended: {reason}")
+        log(text)
 
     def _update_connected(self) -> None:
         """Publish interface/connected when it changes: true while any device has announced."""
@@ -486,21 +624,64 @@ class M5Bridge:
             return out
 
     # -- endpoints ------------------------------------------------------------------------------
+    def _create_contract_endpoints(self) -> None:
+        """The contract's ROS publishers and subscribers, before any device connects: a
+        subscriber that connected before the device sees its first message."""
+        for kind, rules in (
+            (PUBLISHER, self.contract.publish),
+            ("subscriber", self.contract.subscribe),
+        ):
+            for rule in rules:
+                cls = rosserial_msgs.message_class(rule.message_type)
+                if cls is None:
+                    rospy.logwarn(
+                        f"m5_bridge: contract type {rule.message_type} of {rule.topic} is not "
+                        "known on this host; its endpoint is created when a device declares it"
+                    )
+                    continue
+                info = TopicInfo(0, rule.topic, rule.message_type, cls._md5sum, 0)
+                self._create_endpoint(None, kind, info, cls)
+
     def _open_endpoint(self, link: _Link, kind: str, info: TopicInfo) -> str | None:
-        cls, reason = rosserial_msgs.check_topic_type(info.message_type, info.md5sum)
-        if cls is None:
-            return reason
         topic = info.topic_name
         if not topic or not rosgraph.names.is_legal_name(topic):
             return f"cannot create the ROS {kind} for {topic!r}: not a legal ROS name"
+        rule, reason = self.contract.check_endpoint(
+            kind, topic, info.message_type, rospy.resolve_name
+        )
+        if rule is None:
+            self._extra["refused_contract"] += 1
+            return reason
+        cls, reason = rosserial_msgs.check_topic_type(info.message_type, info.md5sum)
+        if cls is None:
+            return reason
+        if kind == PUBLISHER:
+            link.rules[info.topic_id] = rule
+        if not link.admitted:
+            link.deferred.append((kind, info, cls))  # created once admitted; nothing before
+            return None
         try:
             return self._create_endpoint(link, kind, info, cls)
         except Exception as exc:  # e.g. an invalid topic name from the device
             return f"cannot create the ROS {kind} for {topic!r}: {exc}"
 
-    def _create_endpoint(self, link: _Link, kind: str, info: TopicInfo, cls: Any) -> None:
-        topic = info.topic_name
+    def _device_param(self, link: _Link, requested: str) -> object:
+        """A device's parameter read, only inside the contract's namespace once admitted."""
+        name = self.contract.param_name(requested, self._param_ns) if link.admitted else None
+        if name is None:
+            self._extra["refused_params"] += 1
+            where = self._param_ns if link.admitted else "a device not admitted"
+            raise PermissionError(
+                f"refused: outside the device contract (parameters are read under {where}); "
+                "answering with empty arrays"
+            )
+        return rospy.get_param(name, None)
+
+    def _create_endpoint(self, link: _Link | None, kind: str, info: TopicInfo, cls: Any) -> None:
+        topic = rospy.resolve_name(info.topic_name)
         with self._lock:
+            if link is not None:
+                link.topics[info.topic_id] = topic
             if kind == PUBLISHER:
                 entry = self._publishers.get(topic)
                 if entry is None or entry[0] != info.message_type:
@@ -508,7 +689,8 @@ class M5Bridge:
                         entry[1].unregister()
                     pub = rospy.Publisher(topic, cls, queue_size=self.config.queue_size)
                     self._publishers[topic] = (info.message_type, pub)
-                link.classes[info.topic_id] = cls
+                if link is not None:
+                    link.classes[info.topic_id] = cls
             else:
                 entry = self._subscribers.get(topic)
                 if entry is None or entry[0] != info.message_type:
@@ -524,28 +706,47 @@ class M5Bridge:
                     )
                     self._subscribers[topic] = (info.message_type, sub)
                 routes = [r for r in self._routes.get(topic, []) if r[0] is not link]
-                self._routes[topic] = [*routes, (link, info.topic_id, info.md5sum)]
+                if link is not None:
+                    routes.append((link, info.topic_id, info.md5sum))
+                self._routes[topic] = routes
         return None
 
-    def _device_data(self, link: _Link, info: TopicInfo, payload: bytes) -> None:
+    def _device_data(self, link: _Link, info: TopicInfo, payload: bytes) -> bool:
+        """Check one device message and queue it for publishing. False: it is not a message of
+        its type (the session's parser then rescans past the frame's header)."""
+        if not link.admitted:
+            self._extra["pending_frames"] += 1
+            return True
         cls = link.classes.get(info.topic_id)
-        entry = self._publishers.get(info.topic_name)
+        topic = link.topics.get(info.topic_id, "")
+        entry = self._publishers.get(topic)
         if cls is None or entry is None:
-            return
+            return True
         if self.config.validate_payloads:
-            error = rosserial_msgs.validate_payload(cls, payload)
-            if error is not None:
+            msg, error = rosserial_msgs.decode_payload(cls, payload)
+            if msg is None:
                 self._extra["payload_errors"] += 1
                 self._warn_once(
-                    f"payload:{info.topic_name}",
-                    f"m5_bridge: undecodable {info.message_type} payload on {info.topic_name}: "
+                    f"payload:{topic}",
+                    f"m5_bridge: undecodable {info.message_type} payload on {topic}: "
                     f"{error} (dropped; further ones only counted)",
                 )
-                return
+                return False
+            rule = link.rules.get(info.topic_id)
+            violation = range_violation(msg, rule) if rule is not None else None
+            if violation is not None:
+                self._extra["out_of_range"] += 1
+                self._warn_once(
+                    f"range:{topic}",
+                    f"m5_bridge: {self.config.device_name}: {info.message_type} on {topic} "
+                    f"with {violation} (dropped; further ones only counted in out_of_range)",
+                )
+                return True
         if self.config.batch_publish:
-            link.pending.setdefault(info.topic_name, []).append(payload)
-            return
+            link.pending.setdefault(topic, []).append(payload)
+            return True
         self._publish_one(entry[1], cls, info, payload)
+        return True
 
     def _publish_one(self, pub: rospy.Publisher, cls: Any, info: TopicInfo, payload: bytes) -> None:
         try:
@@ -567,12 +768,9 @@ class M5Bridge:
             if entry is None:
                 continue
             if not rosserial_msgs.publish_serialized_batch(entry[1], payloads):
-                info = next(
-                    (e[1] for e in link.session.endpoints().values() if e[1].topic_name == topic),
-                    None,
-                )
                 cls = rosserial_msgs.message_class(entry[0])
-                if info is not None and cls is not None:
+                if cls is not None:
+                    info = TopicInfo(0, topic, entry[0], cls._md5sum, 0)
                     for payload in payloads:
                         self._publish_one(entry[1], cls, info, payload)
 

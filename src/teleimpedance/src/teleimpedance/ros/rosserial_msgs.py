@@ -7,6 +7,7 @@ device's bytes unchanged (so header.seq and float precision are the device's own
 
 from __future__ import annotations
 
+import io
 import struct
 import threading
 from typing import Any
@@ -53,14 +54,28 @@ def check_topic_type(
     return cls, None
 
 
-def validate_payload(cls: type[genpy.Message], payload: bytes) -> str | None:
-    """None when ``payload`` deserializes into ``cls`` and uses every byte, else the error."""
+def decode_payload(
+    cls: type[genpy.Message], payload: bytes
+) -> tuple[genpy.Message | None, str | None]:
+    """(message, None) when ``payload`` deserializes into ``cls`` using every byte, else
+    (None, the error). genpy ignores bytes after the message, so the decoded message is
+    serialized again and its length compared (trailing bytes are rejected)."""
     try:
         msg = cls()
         msg.deserialize(payload)
+        out = io.BytesIO()
+        msg.serialize(out)
     except Exception as exc:  # any decode failure of a device payload is reported, never raised
-        return f"{type(exc).__name__}: {exc}"
-    return None
+        return None, f"{type(exc).__name__}: {exc}"
+    used = out.tell()
+    if used != len(payload):
+        return None, f"{len(payload) - used} bytes after the {used}-byte message"
+    return msg, None
+
+
+def validate_payload(cls: type[genpy.Message], payload: bytes) -> str | None:
+    """None when ``payload`` deserializes into ``cls`` and uses every byte, else the error."""
+    return decode_payload(cls, payload)[1]
 
 
 def raw_message(cls: type[genpy.Message], payload: bytes) -> genpy.Message:

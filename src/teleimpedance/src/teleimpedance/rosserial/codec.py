@@ -10,12 +10,21 @@ Frame layout (all little-endian)::
 The parser accepts a byte stream cut or joined anywhere. After any failure (bad version byte,
 bad length checksum, length above the bound, bad message checksum, a frame left incomplete past
 its deadline) it counts the failure and rescans from the byte after the failed frame's sync byte,
-so a valid frame hidden inside a corrupted one is never lost. ROS-free.
+so a valid frame hidden inside a corrupted one is never lost.
+
+An 8-bit length checksum passes a junk header once in 256 times, and its payload checksum passes
+once in 256 more: such a false length claim would swallow the valid frames it covers. Two checks
+bound what it costs: ``limit`` (topic id -> largest payload that id can carry, e.g. the buffer the
+device declared for that publisher) rejects the claim as soon as the 7-byte header is in, and the
+``check`` callable of :meth:`FrameParser.feed` (does the payload decode as exactly what that id
+carries?) rejects a frame whose checksum passed by chance; either way the parser rescans from the
+byte after the false header, so a false claim costs only itself. ROS-free.
 """
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 SYNC = 0xFF
@@ -90,6 +99,8 @@ class ParserStats:
     oversize: int = 0  # length above the configured maximum
     checksum_errors: int = 0  # message checksum mismatch
     timeouts: int = 0  # frame left incomplete past the per-frame deadline
+    over_limit: int = 0  # length above what the frame's topic id can carry (``limit``)
+    false_frames: int = 0  # checksums passed but the payload is not what the id carries (``check``)
 
     @property
     def rejected(self) -> int:
@@ -102,6 +113,8 @@ class ParserStats:
             + self.oversize
             + self.checksum_errors
             + self.timeouts
+            + self.over_limit
+            + self.false_frames
         )
 
     @property
@@ -122,10 +135,13 @@ class FrameParser:
         max_payload: largest accepted payload [bytes]; longer frames are rejected at the header.
         frame_timeout: a started frame still incomplete this long after its first byte arrived
             is dropped and the stream rescanned [s]; ``0`` disables the deadline.
+        limit: topic id -> largest payload a frame on that id may claim [bytes] (None: only
+            ``max_payload``), asked as soon as the header is complete.
     """
 
     max_payload: int = MAX_PROTOCOL_PAYLOAD
     frame_timeout: float = 1.0
+    limit: Callable[[int], int] | None = None
     stats: ParserStats = field(default_factory=ParserStats)
     _buf: bytearray = field(default_factory=bytearray, repr=False)
     _pending_since: float | None = field(default=None, repr=False)
@@ -146,21 +162,26 @@ class FrameParser:
         """Bytes held waiting for the rest of a frame."""
         return len(self._buf)
 
-    def feed(self, data: bytes, now: float = 0.0) -> list[Frame]:
+    def feed(
+        self, data: bytes, now: float = 0.0, check: Callable[[Frame], bool] | None = None
+    ) -> list[Frame]:
         """Add received bytes and return the frames they complete, in stream order.
 
         Args:
             data: any slice of the stream (may be empty).
             now: current time [s], for the per-frame deadline.
+            check: called with each frame whose checksums pass, in stream order, before the
+                parser moves past it; False marks it a false frame (counted in ``false_frames``)
+                and the stream is rescanned from the byte after its sync byte.
         """
         if data:
             self.stats.bytes_in += len(data)
             self._buf += data
-        return self._parse(now)
+        return self._parse(now, check)
 
-    def poll(self, now: float) -> list[Frame]:
+    def poll(self, now: float, check: Callable[[Frame], bool] | None = None) -> list[Frame]:
         """Apply the per-frame deadline with no new data; returns frames a rescan recovers."""
-        return self._parse(now)
+        return self._parse(now, check)
 
     def _skip(self, count: int) -> None:
         if count <= 0:
@@ -176,7 +197,7 @@ class FrameParser:
         self.stats.bytes_skipped += 1
         self._in_garbage = True
 
-    def _parse(self, now: float) -> list[Frame]:
+    def _parse(self, now: float, check: Callable[[Frame], bool] | None = None) -> list[Frame]:
         buf = self._buf
         stats = self.stats
         out: list[Frame] = []
@@ -221,6 +242,14 @@ class FrameParser:
                 self._dropped_sync()
                 pos = start + 1
                 continue
+            if self.limit is not None:
+                if avail < HEADER_SIZE:
+                    break
+                if length > self.limit(buf[start + 5] | (buf[start + 6] << 8)):
+                    stats.over_limit += 1
+                    self._dropped_sync()
+                    pos = start + 1
+                    continue
             total = length + OVERHEAD
             if avail < total:
                 break
@@ -230,7 +259,13 @@ class FrameParser:
                 self._dropped_sync()
                 pos = start + 1
                 continue
-            out.append(Frame(body[0] | (body[1] << 8), body[2:]))
+            frame = Frame(body[0] | (body[1] << 8), body[2:])
+            if check is not None and not check(frame):
+                stats.false_frames += 1
+                self._dropped_sync()
+                pos = start + 1
+                continue
+            out.append(frame)
             stats.frames += 1
             self._in_garbage = False
             pos = start + total
@@ -243,7 +278,7 @@ class FrameParser:
                 self._pending_since = None
                 self._dropped_sync()
                 del buf[:1]
-                return out + self._parse(now)
+                return out + self._parse(now, check)
         elif buf:
             self._pending_since = now
         else:

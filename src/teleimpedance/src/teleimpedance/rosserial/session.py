@@ -50,8 +50,10 @@ class SessionHandler(Protocol):
         """Create the ROS side of a device endpoint. Returns None when accepted, else the reason
         it is refused (e.g. an md5 mismatch)."""
 
-    def device_data(self, info: TopicInfo, payload: bytes) -> None:
-        """A data frame from a device publisher."""
+    def device_data(self, info: TopicInfo, payload: bytes) -> bool | None:
+        """A data frame from a device publisher. False: the payload is not a message of the
+        declared type (the parser then treats the frame as a false one and rescans past its
+        header); None or True: taken (published, or refused and counted by the handler)."""
 
     def device_log(self, level: int, text: str) -> None:
         """A log line from the device (rosserial_msgs/Log level)."""
@@ -140,7 +142,9 @@ class HostSession:
     counters: SessionCounters = field(default_factory=SessionCounters)
 
     def __post_init__(self) -> None:
-        self.parser = codec.FrameParser(self.config.max_payload, self.config.frame_timeout)
+        self.parser = codec.FrameParser(
+            self.config.max_payload, self.config.frame_timeout, limit=self._payload_limit
+        )
         self._endpoints: dict[int, _Endpoint] = {}
         self._subscribers: dict[int, int] = {}  # id -> buffer_size, read by send_data threads
         self._lock = threading.RLock()
@@ -153,6 +157,8 @@ class HostSession:
         self._v1_reported = False
         self._tx_stop_sent = False
         self._started_at = 0.0
+        self._now = 0.0
+        self.last_rx = 0.0  # when the last valid frame arrived (monotonic s): liveness
 
     # -- outbound -------------------------------------------------------------------------------
     def _write(self, frame: bytes) -> None:
@@ -167,6 +173,7 @@ class HostSession:
         with self._lock:
             self._started_at = now
             self._last_sync = now
+            self.last_rx = now
             self._request_topics(now)
 
     def _request_topics(self, now: float) -> None:
@@ -231,8 +238,8 @@ class HostSession:
     def feed(self, data: bytes, now: float) -> None:
         """Handle received bytes (any slice of the stream)."""
         with self._lock:
-            for frame in self.parser.feed(data, now):
-                self._dispatch(frame, now)
+            self._now = now
+            self.parser.feed(data, now, self._dispatch_checked)
             self._check_version()
 
     def poll(self, now: float) -> str | None:
@@ -240,8 +247,8 @@ class HostSession:
         with self._lock:
             if self.state == CLOSED:
                 return self.close_reason
-            for frame in self.parser.poll(now):
-                self._dispatch(frame, now)
+            self._now = now
+            self.parser.poll(now, self._dispatch_checked)
             if now - self._last_sync > self.config.silent_timeout:
                 return (
                     f"device silent: no time request for {now - self._last_sync:.1f} s "
@@ -266,37 +273,59 @@ class HostSession:
                 "rebuild the firmware with a current ros_lib",
             )
 
-    def _dispatch(self, frame: codec.Frame, now: float) -> None:
+    def _payload_limit(self, topic_id: int) -> int:
+        """The longest payload a frame on ``topic_id`` can carry (checked at its header)."""
+        if topic_id == codec.ID_TIME:
+            return 8
+        ep = self._endpoints.get(topic_id)
+        if ep is not None and ep.kind == PUBLISHER and ep.info.buffer_size > 0:
+            return min(ep.info.buffer_size, self.config.max_payload)
+        return self.config.max_payload
+
+    def _dispatch_checked(self, frame: codec.Frame) -> bool:
+        ok = self._dispatch(frame, self._now)
+        if ok:
+            self.last_rx = self._now
+        return ok
+
+    def _dispatch(self, frame: codec.Frame, now: float) -> bool:
+        """Handle one frame; False when it is not what its id carries (a false frame)."""
         tid = frame.topic_id
         if tid >= codec.FIRST_USER_ID:
             ep = self._endpoints.get(tid)
             if ep is not None and ep.kind == PUBLISHER and ep.refused is None:
+                if self.handler.device_data(ep.info, frame.payload) is False:
+                    return False
                 self.counters.data_rx += 1
-                self.handler.device_data(ep.info, frame.payload)
             elif ep is not None and ep.refused is not None:
                 self.counters.refused_frames += 1
             else:
                 self._unknown(tid, now)
-            return
+                return False
+            return True
         if tid == codec.ID_TIME:
+            if len(frame.payload) != 8:
+                return False
             self.counters.time_requests += 1
             self._last_sync = now
             sec, nsec = self.handler.ros_time()
             self._write(codec.encode_frame(codec.ID_TIME, layouts.encode_time(sec, nsec)))
         elif tid <= 5:
-            self._topic_info(tid, frame.payload)
+            return self._topic_info(tid, frame.payload)
         elif tid == codec.ID_PARAMETER_REQUEST:
-            self._param(frame.payload)
+            return self._param(frame.payload)
         elif tid == codec.ID_LOG:
             try:
                 log = layouts.Log.decode(frame.payload)
             except LayoutError as exc:
                 self._layout_error("log", exc)
-                return
+                return False
             self.counters.logs += 1
             self.handler.device_log(log.level, log.msg)
         else:
             self.counters.unknown_frames += 1
+            return False
+        return True
 
     def _layout_error(self, what: str, exc: Exception) -> None:
         self.counters.layout_errors += 1
@@ -316,18 +345,18 @@ class HostSession:
             self._last_unknown_retry = now
             self._request_topics(now)
 
-    def _topic_info(self, frame_id: int, payload: bytes) -> None:
+    def _topic_info(self, frame_id: int, payload: bytes) -> bool:
         try:
             info = TopicInfo.decode(payload)
         except LayoutError as exc:
             self._layout_error("TopicInfo", exc)
-            return
+            return False
         self.counters.topic_infos += 1
         if self.state == NEGOTIATING:
             self.state = ACTIVE
         old = self._endpoints.get(info.topic_id)
         if old is not None and old.info == info:
-            return  # repeated announcement: idempotent
+            return True  # repeated announcement: idempotent
         if frame_id in (codec.ID_PUBLISHER, codec.ID_SUBSCRIBER):
             kind = PUBLISHER if frame_id == codec.ID_PUBLISHER else SUBSCRIBER
             if info.topic_id < codec.FIRST_USER_ID:
@@ -368,28 +397,31 @@ class HostSession:
                 f"{self.config.name}: {kind} {info.topic_name} [{info.message_type}] id "
                 f"{info.topic_id}, buffer {info.buffer_size} bytes",
             )
+        return True
 
-    def _param(self, payload: bytes) -> None:
-        self.counters.param_requests += 1
+    def _param(self, payload: bytes) -> bool:
         try:
             name = layouts.RequestParamRequest.decode(payload).name
         except LayoutError as exc:
             self._layout_error("RequestParam", exc)
-            response = layouts.RequestParamResponse()
+            return False
+        self.counters.param_requests += 1
+        try:
+            value = self.handler.get_param(name)
+        except Exception as exc:  # a bad or forbidden name must not end the session
+            self.handler.event("warn", f"{self.config.name}: parameter {name!r}: {exc}")
+            value, refused = None, True
         else:
-            try:
-                value = self.handler.get_param(name)
-            except Exception as exc:  # a bad name must not end the session
-                self.handler.event("warn", f"{self.config.name}: parameter {name!r}: {exc}")
-                value = None
-            response = layouts.param_response(value)
-            if value is None or response == layouts.RequestParamResponse():
-                self.handler.event(
-                    "warn",
-                    f"{self.config.name}: parameter {name!r} is missing or of an unsupported "
-                    "type; answering with empty arrays",
-                )
+            refused = False
+        response = layouts.param_response(value)
+        if not refused and (value is None or response == layouts.RequestParamResponse()):
+            self.handler.event(
+                "warn",
+                f"{self.config.name}: parameter {name!r} is missing or of an unsupported "
+                "type; answering with empty arrays",
+            )
         self._write(codec.encode_frame(codec.ID_PARAMETER_REQUEST, response.encode()))
+        return True
 
     # -- views ----------------------------------------------------------------------------------
     def endpoints(self) -> dict[int, tuple[str, TopicInfo, str | None]]:
