@@ -12,6 +12,7 @@
   <arg name="interface" default="device" doc="device (the real Core2) or virtual (the emulator, for a dry run)"/>
   <arg name="transport" default="tcp" doc="M5 link: tcp (WiFi) or serial (USB)"/>
   <arg name="m5_port" default="11411" doc="TCP port of the m5_bridge"/>
+  <arg name="allowed_addresses" default="[]" doc="YAML list of the Core2's addresses allowed to connect to the bridge, e.g. [192.168.1.42] ([]: any device on the network)"/>
   <arg name="serial_port" default="/dev/ttyUSB0" doc="transport:=serial: the Core2's serial device"/>
   <arg name="record" default="true" doc="record one bag per demonstration (teleop on ... off)"/>
   <arg name="output_dir" default="" doc="directory for the bags (empty: demos/ of the workspace)"/>
@@ -46,6 +47,7 @@
     <arg name="interface" value="$(arg interface)"/>
     <arg name="transport" value="$(arg transport)"/>
     <arg name="port" value="$(arg m5_port)"/>
+    <arg name="allowed_addresses" value="$(arg allowed_addresses)"/>
     <arg name="serial_port" value="$(arg serial_port)"/>
     <arg name="machine" value="operator"/>
   </include>

@@ -16,6 +16,7 @@
   <arg name="cameras" default="true" doc="render the simulated static and wrist cameras"/>
   <arg name="output_dir" default="" doc="directory for the demonstration bags (empty: the recorder's default, demos/ of the workspace)"/>
   <arg name="m5_port" default="11411" doc="TCP port of the m5_bridge (the virtual or real device connects to it)"/>
+  <arg name="m5_bind" default="$(eval '127.0.0.1' if arg('interface') == 'virtual' else '')" doc="listen address of the m5_bridge (default: 127.0.0.1, this machine only, for the virtual device; all interfaces for interface:=device)"/>
   <arg name="interactive" default="false" doc="operator:=human with interface:=virtual: virtual_m5 reads keys from the terminal"/>
   <arg name="device" default="0" doc="camera:=webcam: video device index or path"/>
   <arg name="calibration_file" default="" doc="camera:=webcam: ROS camera calibration YAML (empty: nominal pinhole)"/>
@@ -45,6 +46,7 @@
   <include file="$(find teleimpedance)/launch/m5_bridge.launch">
     <arg name="interface" value="$(arg interface)"/>
     <arg name="port" value="$(arg m5_port)"/>
+    <arg name="bind" value="$(arg m5_bind)"/>
     <arg name="interactive" value="$(arg interactive)"/>
   </include>
 
@@ -60,7 +62,8 @@
   <include if="$(arg gui)" file="$(find teleimpedance)/launch/feedback_gui.launch"/>
 
   <node if="$(eval operator == 'scripted')" pkg="teleimpedance" type="scripted_operator"
-        name="scripted_operator" output="screen" required="$(arg exit_when_done)">
+        name="scripted_operator" output="screen" required="$(arg exit_when_done)"
+        respawn="$(eval not exit_when_done)" respawn_delay="1">
     <rosparam command="load" file="$(find teleimpedance)/config/scripted_operator.yaml" subst_value="true"/>
     <rosparam command="load" file="$(find teleimpedance)/config/teleop.yaml" ns="teleop"/>
     <rosparam if="$(eval teleop_overlay != '')" command="load" file="$(arg teleop_overlay)" ns="teleop"/>

@@ -79,3 +79,39 @@ def test_franka_adapter_says_clearly_that_the_controller_is_missing(roscore, sta
     assert proc.alive()
     text = proc.log_text()
     assert "Is franka_ros installed" in text
+
+
+@pytest.mark.parametrize(
+    "path, args, robot_side",
+    [
+        (SYSTEM / "sim.launch", [], {"/sim_robot"}),
+        (SYSTEM / "sim.launch", ["operator:=human", "camera:=webcam"], {"/sim_robot"}),
+        (SYSTEM / "real.launch", [], {"/franka_adapter"}),
+    ],
+    ids=["sim", "sim_webcam", "real"],
+)
+def test_only_the_robot_side_is_required_and_the_rest_respawns(path, args, robot_side):
+    """An input node's death must hold the robot, not end the launch: nothing but the robot-side
+    node is required, and every other node of this workspace respawns."""
+    import roslaunch.config
+
+    config = roslaunch.config.load_config_default([(str(path), ["roslaunch", *args])], None)
+    required = {f"/{n.name}" for n in config.nodes if n.required}
+    assert required == robot_side
+    for node in config.nodes:
+        if f"/{node.name}" in robot_side or node.package == "rviz":
+            continue
+        assert node.respawn and node.respawn_delay > 0, node.name
+
+
+def test_sim_bridge_listens_on_loopback_unless_a_device_connects():
+    import roslaunch.config
+
+    def bind(*args: str) -> str:
+        config = roslaunch.config.load_config_default(
+            [(str(SYSTEM / "sim.launch"), ["roslaunch", *args])], None
+        )
+        return config.params["/m5_bridge/bind"].value
+
+    assert bind() == "127.0.0.1"
+    assert bind("interface:=device") == ""

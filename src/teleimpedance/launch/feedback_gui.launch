@@ -5,7 +5,7 @@
   <arg name="static_image_topic" default="robot/static_camera/image_raw" doc="image topic of the static camera view"/>
   <arg name="wrist_image_topic" default="robot/wrist_camera/image_raw" doc="image topic of the wrist camera view"/>
   <arg name="machine" default="" doc="machine tag to run on (empty: local)"/>
-  <node pkg="teleimpedance" type="feedback_gui" name="feedback_gui" output="screen" machine="$(arg machine)">
+  <node pkg="teleimpedance" type="feedback_gui" name="feedback_gui" output="screen" respawn="true" respawn_delay="1" machine="$(arg machine)">
     <rosparam command="load" file="$(arg config)" subst_value="true"/>
     <rosparam command="load" file="$(arg teleop_config)" ns="teleop"/>
     <remap from="robot/static_camera/image_raw" to="$(arg static_image_topic)"/>

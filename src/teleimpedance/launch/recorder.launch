@@ -5,7 +5,7 @@
   <arg name="operator" default="$(optenv USER operator)" doc="operator name written into each bag's metadata"/>
   <arg name="task" default="peg_in_hole" doc="task name written into each bag's metadata"/>
   <arg name="compression" default="none" doc="bag chunk compression: none, lz4 or bz2"/>
-  <node pkg="teleimpedance" type="demo_recorder" name="demo_recorder" output="screen">
+  <node pkg="teleimpedance" type="demo_recorder" name="demo_recorder" output="screen" respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(arg config)" subst_value="true"/>
     <param name="output_dir" value="$(arg output_dir)"/>
     <param name="operator" value="$(arg operator)"/>

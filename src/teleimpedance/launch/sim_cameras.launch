@@ -16,7 +16,7 @@
 
   <group if="$(arg enabled)">
     <node unless="$(arg split)" name="sim_cameras" pkg="teleimpedance" type="sim_cameras"
-          output="screen">
+          output="screen" respawn="true" respawn_delay="1">
       <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
@@ -28,7 +28,7 @@
       <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
     </node>
     <group if="$(arg split)">
-      <node name="sim_cameras_static" pkg="teleimpedance" type="sim_cameras" output="screen">
+      <node name="sim_cameras_static" pkg="teleimpedance" type="sim_cameras" output="screen" respawn="true" respawn_delay="1">
         <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
@@ -40,7 +40,7 @@
         <param if="$(eval arg('height') != '')" name="height" type="int" value="$(arg height)"/>
         <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
       </node>
-      <node name="sim_cameras_wrist" pkg="teleimpedance" type="sim_cameras" output="screen">
+      <node name="sim_cameras_wrist" pkg="teleimpedance" type="sim_cameras" output="screen" respawn="true" respawn_delay="1">
         <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>

@@ -19,7 +19,8 @@
     <param name="seed" value="$(arg seed)"/>
   </node>
 
-  <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher">
+  <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"
+        respawn="true" respawn_delay="1">
     <param name="publish_frequency" value="50.0"/>
   </node>
 

@@ -14,21 +14,21 @@
   <arg name="machine" default="" doc="machine tag to run the camera and tracker on (empty: local)"/>
 
   <node if="$(eval camera == 'virtual')" pkg="teleimpedance" type="virtual_webcam" name="virtual_webcam"
-        output="screen" machine="$(arg machine)">
+        output="screen" respawn="true" respawn_delay="1" machine="$(arg machine)">
     <rosparam command="load" file="$(find teleimpedance)/config/virtual_webcam.yaml" subst_value="true"/>
     <param name="cube_file" value="$(arg cube_file)"/>
     <param name="extrinsics_file" value="$(arg extrinsics_file)"/>
   </node>
 
   <node if="$(eval camera == 'webcam')" pkg="teleimpedance" type="webcam" name="webcam"
-        output="screen" required="true" machine="$(arg machine)">
+        output="screen" respawn="true" respawn_delay="1" machine="$(arg machine)">
     <rosparam command="load" file="$(find teleimpedance)/config/webcam.yaml" subst_value="true"/>
     <param name="device" value="$(arg device)" type="str"/>
     <param name="calibration_file" value="$(arg calibration_file)"/>
   </node>
 
-  <node pkg="teleimpedance" type="aruco_tracker" name="aruco_tracker" output="screen" required="true"
-        machine="$(arg machine)">
+  <node pkg="teleimpedance" type="aruco_tracker" name="aruco_tracker" output="screen"
+        respawn="true" respawn_delay="1" machine="$(arg machine)">
     <rosparam command="load" file="$(find teleimpedance)/config/aruco_tracker.yaml" subst_value="true"/>
     <rosparam if="$(eval tracker_overlay != '')" command="load" file="$(arg tracker_overlay)" subst_value="true"/>
     <param name="fusion" value="$(arg fusion)"/>
