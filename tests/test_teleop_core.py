@@ -283,6 +283,51 @@ def test_stale_interface_state_and_disconnect_hold():
     assert all(np.allclose(o.pose.position, outs[0].pose.position) for o in outs)
 
 
+@pytest.mark.parametrize("fault", ["pose", "state", "disconnect"])
+def test_after_a_node_dies_teleop_resumes_only_when_the_operator_re_engages(fault):
+    """The input comes back (the node respawned): still held, until teleop goes off and on."""
+    core = make_core(pose_timeout=0.1, state_timeout=0.1)
+    outs = []
+    for i in range(300):
+        t = i * 0.01
+        down = 0.4 <= t < 0.8  # the dead node's input is missing
+        teleop = not (2.0 <= t < 2.2)  # the operator switches teleop off and on at 2.0 s
+        if fault == "disconnect":
+            core.on_connected(t, not down)
+        if not (down and fault == "state"):
+            core.on_interface_state(t, state(teleop=teleop))
+        if not (down and fault == "pose"):
+            core.on_tracking(t, True)
+            core.on_interface_pose(t, hand_at(0.1 * t))
+        outs.append(core.step(t))
+        core.on_robot_pose(t, outs[-1].pose)
+    held = outs[60].pose.position
+    assert outs[60].holding
+    # Input back at 0.8 s: held in place with the re-engage reason, not following the hand.
+    for o in outs[90:200]:
+        assert o.holding and o.reason == "re-engage: switch teleop off and on"
+        assert np.allclose(o.pose.position, held, atol=1e-9)
+    assert outs[210].reason == "teleop off"
+    # Re-engaged at 2.2 s: the clutch takes the hand where it is, no jump, then follows.
+    first = outs[220]
+    assert not first.holding and np.linalg.norm(first.pose.position - held) < 1e-6
+    assert outs[299].pose.position[0] > held[0] + 0.005
+
+
+def test_tracking_loss_resumes_by_itself_and_the_latch_can_be_off():
+    core = make_core()
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    out = feed(core, 0.31, hand_at(0.031), state(), tracking=False)
+    assert out.reason == "tracking lost"
+    assert not feed(core, 0.32, hand_at(0.032), state()).holding
+    core = make_core(reengage_after_fault=False)
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    core.on_connected(0.3, False)
+    assert feed(core, 0.31, hand_at(0.031), state()).reason == "device disconnected"
+    core.on_connected(0.32, True)
+    assert not feed(core, 0.33, hand_at(0.033), state()).holding
+
+
 def test_hold_keeps_stiffness_when_the_device_is_gone():
     core = make_core(stiffness_rate_translational=1e6)
     outs = run_until(core, 0.0, 0.3, lambda t: hand_at(0.0), lambda t: state(fsr_t=4095))

@@ -37,6 +37,7 @@ pose_timeout: 0.3              # [s] hold when interface/pose is older
 state_timeout: 0.4             # [s] hold when interface/state is older
 robot_timeout: 1.0             # [s] max age of robot/ee_pose used to start holding
 require_connected: true        # hold unless interface/connected said true
+reengage_after_fault: true     # after a disconnect or a stale state/pose (a node died), hold until teleop is switched off and on
 fault_hold_max_offset: 0.03    # [m] a fault hold stops at p_ee - F_ext/k; this bounds F_ext/k per axis
 
 haptic_deadband: 2.0           # [N] contact force without vibration

@@ -58,6 +58,7 @@ class ScriptedOperatorNode:
         self.operator = ScriptedOperator(self.config)
         self.ee = self.peg = self.hole = self.task = None
         self.holding: bool | None = None
+        self.reason = ""
         self.last_phase = ""
         self.logged = 0
         self.pub_hand = rospy.Publisher("operator/hand_pose", PoseStamped, queue_size=2)
@@ -89,7 +90,9 @@ class ScriptedOperatorNode:
 
     def on_status(self, msg: String) -> None:
         try:
-            self.holding = bool(json.loads(msg.data).get("holding"))
+            status = json.loads(msg.data)
+            self.holding = bool(status.get("holding"))
+            self.reason = str(status.get("reason") or "")
         except (ValueError, AttributeError):
             pass
 
@@ -101,7 +104,9 @@ class ScriptedOperatorNode:
 
     def on_timer(self, _event: object) -> None:
         now = rospy.Time.now()
-        obs = Observation(now.to_sec(), self.ee, self.peg, self.hole, self.task, self.holding)
+        obs = Observation(
+            now.to_sec(), self.ee, self.peg, self.hole, self.task, self.holding, self.reason
+        )
         act = self.operator.step(obs)
         hand = PoseStamped()
         hand.header.stamp = now

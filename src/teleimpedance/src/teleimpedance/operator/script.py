@@ -26,6 +26,7 @@ times vary with the seed (the sim varies the peg and hole poses with its own see
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,6 +36,9 @@ from scipy.spatial.transform import Rotation
 
 from teleimpedance.params import require_positive
 from teleimpedance.teleop.core import Pose
+
+#: How long the expert holds teleop off when teleop asks it to re-engage after a fault [s].
+REENGAGE_OFF_TIME = 0.3
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,7 @@ class Observation:
     hole: Pose | None = None
     task: TaskInfo | None = None
     teleop_holding: bool | None = None  # the HOLD badge on the operator's screen (teleop/status)
+    teleop_reason: str = ""  # why it holds (teleop/status); "re-engage..." asks for off and on
 
 
 @dataclass(frozen=True)
@@ -270,6 +275,7 @@ class ScriptedOperator:
         self._retries = 0
         self._last_hand: Pose | None = None
         self._seen_engaged = False
+        self._reengage_until: float | None = None  # teleop switched off until then (re-engaging)
         self._was_holding = False
         self._holding_now = False
         self.log: list[str] = []
@@ -467,6 +473,16 @@ class ScriptedOperator:
             self._was_holding = holding
         self._holding_now = holding
         act = self._step(obs)
+        # After a node died and came back, teleop waits for the operator: like a person, switch
+        # teleop off for a moment and on again.
+        if obs.teleop_reason.startswith("re-engage") and self._reengage_until is None:
+            self._reengage_until = obs.t + REENGAGE_OFF_TIME
+            self.log.append(f"{obs.t:.2f} teleop asks to re-engage: switching it off and on")
+        if self._reengage_until is not None:
+            if obs.t < self._reengage_until:
+                act = dataclasses.replace(act, teleop_enabled=False)
+            elif not obs.teleop_reason.startswith("re-engage"):
+                self._reengage_until = None
         self._last_hand = act.hand
         return act
 

@@ -76,6 +76,9 @@ class TeleopConfig:
         state_timeout: hold when the last interface state is older than this [s].
         robot_timeout: the measured ee pose used to initialise the hold may be this old [s].
         require_connected: hold unless interface/connected reported true [bool].
+        reengage_after_fault: after a fault that means a node or the link is gone (device
+            disconnected, interface state or pose stale), keep holding until the operator
+            switches teleop off and on again [bool].
         fault_hold_max_offset: bound of the static-deflection shift of a fault hold, per axis [m].
         haptic_deadband: contact force below which there is no vibration [N].
         haptic_saturation: contact force at which the vibration saturates at 1 [N].
@@ -105,6 +108,7 @@ class TeleopConfig:
     state_timeout: float = 0.4
     robot_timeout: float = 1.0
     require_connected: bool = True
+    reengage_after_fault: bool = True
     fault_hold_max_offset: float = 0.03
     haptic_deadband: float = 2.0
     haptic_saturation: float = 30.0
@@ -190,7 +194,7 @@ class TeleopConfig:
                     raise ConfigError(f"{prefix}{key}: {err}") from err
             elif key in ("alignment_rpy", "workspace_min", "workspace_max"):
                 kwargs[key] = tuple(_read.vector(params, key, 3, prefix).tolist())
-            elif key in ("scale_rotation", "require_connected"):
+            elif key in ("scale_rotation", "require_connected", "reengage_after_fault"):
                 kwargs[key] = _read.boolean(params, key, prefix)
             else:
                 kwargs[key] = _read.number(params, key, prefix)

@@ -41,8 +41,13 @@ from teleimpedance.teleop.config import TeleopConfig
 from teleimpedance.teleop.haptic import haptic_intensity
 from teleimpedance.teleop.stiffness import StiffnessShaper, damping_for
 
+#: After one of these faults (a node or the link is gone), teleoperation resumes only when the
+#: operator re-engages: teleop switched off, then on (``reengage_after_fault``).
+LATCHING_FAULTS = ("device disconnected", "interface state stale", "interface pose stale")
+#: The hold reason while the input is back but the operator has not re-engaged yet.
+REENGAGE = "re-engage: switch teleop off and on"
 #: Hold reasons that are faults (the robot stops where it is) rather than the operator's clutch.
-FAULTS = ("device disconnected", "interface state stale", "interface pose stale", "tracking lost")
+FAULTS = (*LATCHING_FAULTS, "tracking lost", REENGAGE)
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,7 @@ class TeleopCore:
         self._scale_anchor = 1.0
         self._reason: str | None = None  # None: never stepped
         self._gripper_sent: bool | None = None
+        self._latched = False  # a latching fault happened; cleared by teleop off
         self.rejected_inputs = 0
 
     # ------------------------------------------------------------------ inputs
@@ -174,6 +180,8 @@ class TeleopCore:
         if not math.isfinite(state.scaling):
             self.rejected_inputs += 1
             return
+        if not state.teleop_enabled:
+            self._latched = False  # the operator let go: the next teleop on re-engages
         self._state = state
         self._t_state = t
 
@@ -215,6 +223,14 @@ class TeleopCore:
 
     def hold_reason(self, t: float) -> str:
         """Why the core would hold at time t ("" when it may follow the hand)."""
+        reason = self._input_reason(t)
+        if reason in LATCHING_FAULTS and self.config.reengage_after_fault:
+            self._latched = True
+        if self._latched and reason in ("", "tracking lost"):
+            return REENGAGE
+        return reason
+
+    def _input_reason(self, t: float) -> str:
         c = self.config
         if c.require_connected and self._connected is not True:
             return "device disconnected" if self._connected is False else "device not connected yet"
