@@ -1,5 +1,6 @@
 """Safety of the whole chain: cut the tracker (kill virtual_webcam) and later the device (kill
-virtual_m5) while the scripted expert moves the robot, and measure how the robot holds.
+virtual_m5) while the scripted expert moves the robot, and measure how the robot holds; roslaunch
+respawns the killed node and the expert re-engages when teleop asks.
 
 Runs ``launch/sim.launch`` (scripted, no cameras, no recorder, no GUI) on its own master. Prints
 the figures and, with ``--json FILE``, writes them for tests/test_e2e_safety.py.
@@ -22,7 +23,6 @@ import numpy as np
 from teleimpedance.demo import start_scripted_session, wait_master, workspace_root
 
 ROOT = workspace_root()
-NODES = ROOT / "src" / "teleimpedance" / "nodes"
 
 
 class Probe:
@@ -144,7 +144,6 @@ def main() -> int:
         log_dir / "ros_home",
     )
     env = launch.env
-    restarted = None
     result: dict = {}
     try:
         wait_master(env["ROS_MASTER_URI"], 30.0)
@@ -162,13 +161,8 @@ def main() -> int:
         # 1. Cut the tracker: its camera stops, no more interface/pose.
         result["tracker_cut"] = cut(probe, env, "/virtual_webcam")
 
-        # 2. Camera back: teleop resumes from where it holds, without a jump.
-        restarted = subprocess.Popen(
-            [sys.executable, str(NODES / "virtual_webcam"), "__name:=virtual_webcam"],
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
+        # 2. Camera back (roslaunch respawns it; the expert re-engages when teleop asks): teleop
+        # resumes from where it holds, without a jump.
         t_back = rospy.get_time()
         w0 = time.monotonic()
         resumed = False
@@ -211,9 +205,6 @@ def main() -> int:
             time.sleep(0.02)
         result["device_cut"] = cut(probe, env, "/virtual_m5")
     finally:
-        if restarted is not None:
-            restarted.terminate()
-            restarted.wait(10)
         launch.stop()
     print(json.dumps(result, indent=2))
     if args.json:

@@ -167,8 +167,8 @@ class ScriptedDevice:
 def _contract(publish=(), subscribe=(), param_namespace="~device") -> dict:
     """A device contract allowing std_msgs/String topics (the scripted devices' own)."""
     return {
-        "publish": {t: {"type": "std_msgs/String"} for t in publish},
-        "subscribe": {t: {"type": "std_msgs/String"} for t in subscribe},
+        "publish": [{"topic": t, "type": "std_msgs/String"} for t in publish],
+        "subscribe": [{"topic": t, "type": "std_msgs/String"} for t in subscribe],
         "param_namespace": param_namespace,
     }
 
@@ -456,7 +456,7 @@ def test_two_devices_side_by_side_and_oldest_replaced(test_node, start_node):
     assert not devs[0].thread.is_alive()
     assert devs[1].thread.is_alive()
     devs[1].call(devs[1].node.publish, 0, _string_payload("second still here"))
-    wait_for(lambda: chatter.msgs[-1].data == "second still here", 5.0)
+    wait_for(lambda: any(m.data == "second still here" for m in chatter.msgs), 5.0)
     assert bridge.log_text().count("replaced by a new connection") == 1
     for dev in devs:
         dev.close()

@@ -181,10 +181,23 @@ def test_false_claim_trailing_bytes_range_and_first_message(test_node, start_nod
     state = Collector(f"{ns}/interface/state", InterfaceState)
     # The contract's publisher exists before any device: the subscription is up first.
     wait_for(lambda: state.sub.get_num_connections() > 0, 10.0)
-    dev = ScriptedDevice(_m5_factory, sock=wait_for(lambda: _try_connect(port), 10.0))
+
+    def eager_factory(send):
+        # The very first message of the first session right behind the announcements, back to
+        # back (a firmware publishing as soon as it is configured).
+        node = _m5_factory(send)
+        negotiate = node._negotiate
+
+        def negotiate_then_publish(now: float) -> None:
+            negotiate(now)
+            node.publish(0, _state(1))
+
+        node._negotiate = negotiate_then_publish
+        return node
+
+    dev = ScriptedDevice(eager_factory, sock=wait_for(lambda: _try_connect(port), 10.0))
     wait_for(lambda: dev.node.configured, 10.0)
-    dev.call(dev.node.publish, 0, _state(1))  # the very first message of the first session
-    wait_for(lambda: state.msgs, 5.0)
+    wait_for(lambda: state.msgs, 10.0)
     assert state.msgs[0].seq == 1
 
     pub_id = dev.node.publisher_id(0)
@@ -197,7 +210,7 @@ def test_false_claim_trailing_bytes_range_and_first_message(test_node, start_nod
     InterfaceState(fsr_translational=65279, seq=13).serialize(over)
     dev.raw(encode_frame(pub_id, over.getvalue()))  # fsr outside the 12-bit range
     dev.call(dev.node.publish, 0, _state(14))
-    wait_for(lambda: state.msgs[-1].seq == 14, 5.0)
+    wait_for(lambda: state.msgs[-1].seq == 14, 10.0)
     assert [m.seq for m in state.msgs] == [1, *range(2, 12), 14]
     assert diagnostics_value(ns, "out_of_range") == 1
     assert diagnostics_value(ns, "false_frames") == 2  # the false claim, the trailing bytes

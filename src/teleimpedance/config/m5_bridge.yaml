@@ -26,15 +26,16 @@ max_pending: 8              # [connections] candidates waiting for admission at 
 # What a device may do (anything else is refused, warned once and counted in diagnostics). Topics
 # are resolved in the bridge's namespace; ranges are the documented range of each field [its unit];
 # parameters are read only under param_namespace (relative and ~ names are read inside it).
+# Lists of {topic, type}: the parameter server would read a "/" in a key as a namespace.
 contract:
   publish:
-    interface/state:
+    - topic: interface/state
       type: teleimpedance_msgs/InterfaceState
       ranges:
         fsr_translational: [0, 4095]  # [12-bit ADC counts]
         fsr_rotational: [0, 4095]     # [12-bit ADC counts]
         scaling: [0.0, 1.0]           # [1] slider position
   subscribe:
-    interface/haptic:
+    - topic: interface/haptic
       type: std_msgs/Float32
   param_namespace: "~device"

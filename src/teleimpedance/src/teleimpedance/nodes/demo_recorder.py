@@ -30,6 +30,7 @@ from teleimpedance.recording.core import (
     stop_metadata,
 )
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
 
 DEFAULT_TOPICS = [
@@ -428,9 +429,5 @@ class DemoRecorderNode:
 def main() -> None:
     """Run the node."""
     rospy.init_node("demo_recorder")
-    try:
-        DemoRecorderNode()
-    except ValueError as err:
-        rospy.logfatal(str(err))
-        raise SystemExit(1) from None
+    build_node("demo_recorder", DemoRecorderNode)
     rospy.spin()

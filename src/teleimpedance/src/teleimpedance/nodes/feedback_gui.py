@@ -16,6 +16,7 @@ from std_msgs.msg import String
 from teleimpedance.gui import Layout, ScreenInfo, compose
 from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import ImpedanceCommand, InterfaceState, TaskStatus, TrackingStatus
 
 DEFAULTS: dict[str, Any] = {
@@ -225,5 +226,5 @@ class FeedbackGuiNode:
 
 def main() -> None:
     rospy.init_node("feedback_gui")
-    FeedbackGuiNode()
+    build_node("feedback_gui", FeedbackGuiNode)
     rospy.spin()

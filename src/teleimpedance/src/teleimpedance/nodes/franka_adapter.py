@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop.franka import (
     FrankaMapping,
     StiffnessSender,
@@ -281,5 +282,5 @@ class FrankaAdapterNode:
 
 def main() -> None:
     rospy.init_node("franka_adapter")
-    FrankaAdapterNode()
+    build_node("franka_adapter", FrankaAdapterNode)
     rospy.spin()

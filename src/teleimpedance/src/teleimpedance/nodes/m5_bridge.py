@@ -658,7 +658,10 @@ class M5Bridge:
         if kind == PUBLISHER:
             link.rules[info.topic_id] = rule
         if not link.admitted:
-            link.deferred.append((kind, info, cls))  # created once admitted; nothing before
+            # Created once admitted; at once when nothing stands in the way, so data frames
+            # that follow in the same read are published.
+            link.deferred.append((kind, info, cls))
+            self._try_admit(link, time.monotonic())
             return None
         try:
             return self._create_endpoint(link, kind, info, cls)

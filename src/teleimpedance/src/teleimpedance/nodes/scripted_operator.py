@@ -12,6 +12,7 @@ from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.operator import Observation, OperatorConfig, ScriptedOperator, TaskInfo
 from teleimpedance.params import dataclass_from_params, params_from_defaults
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
 
 NODE_KEYS = {"rate": 30.0, "frame_id": "human_world", "exit_when_done": False}
@@ -135,5 +136,5 @@ class ScriptedOperatorNode:
 
 def main() -> None:
     rospy.init_node("scripted_operator")
-    ScriptedOperatorNode()
+    build_node("scripted_operator", ScriptedOperatorNode)
     rospy.spin()

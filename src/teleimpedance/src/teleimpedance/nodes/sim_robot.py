@@ -19,6 +19,7 @@ from std_srvs.srv import Trigger, TriggerResponse
 
 from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimConfig, SimRobot
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
@@ -100,9 +101,8 @@ class SimRobotNode:
         try:
             node = params_from_defaults(NODE_DEFAULTS, own_keys, ns)
             config = SimConfig.from_dict(params, prefix=ns)
-        except ValueError as err:  # ParamError, SimConfigError
-            rospy.logfatal(f"sim_robot: bad parameter: {err}")
-            raise
+        except ValueError as err:  # ParamError, SimConfigError: one line in main()
+            raise ValueError(f"sim_robot: bad parameter: {err}") from None
         self.real_time = node["real_time"]
         self.rtf = node["real_time_factor"]
         self.seed = node["seed"]
@@ -115,7 +115,6 @@ class SimRobotNode:
                 f"{ns}publish_rate, {ns}objects_rate, {ns}real_time_factor and "
                 f"{ns}clock_period must be > 0"
             )
-            rospy.logfatal(msg)
             raise ValueError(msg)
         self.publish_period = 1.0 / rate
         self.objects_period = 1.0 / objects_rate
@@ -184,9 +183,15 @@ class SimRobotNode:
             grip, self._gripper = self._gripper, None
         if cmd is not None:
             p, o = cmd.pose.position, cmd.pose.orientation
-            self.sim.set_command(
+            accepted = self.sim.set_command(
                 [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], list(cmd.stiffness), list(cmd.damping)
             )
+            if accepted and self.sim.last_clamp:
+                rospy.logwarn_throttle(
+                    5.0,
+                    f"sim_robot: teleop/command {self.sim.last_clamp} (the controller's limits; "
+                    f"{self.sim.clamped_commands} commands clamped so far, reported every 5 s)",
+                )
         if grip is not None:
             self.sim.set_gripper(grip.closed, grip.width, grip.force)
 
@@ -296,4 +301,4 @@ class SimRobotNode:
 
 def main() -> None:
     rospy.init_node("sim_robot")
-    SimRobotNode().spin()
+    build_node("sim_robot", SimRobotNode).spin()

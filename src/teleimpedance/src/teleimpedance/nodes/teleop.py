@@ -12,6 +12,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Bool, Float32, String
 
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
 from teleimpedance.teleop.config import ConfigError
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, InterfaceState, TrackingStatus
@@ -72,11 +73,7 @@ class TeleopNode:
     def __init__(self) -> None:
         params, ns = private_params()
         node_params = {k: params.pop(k, default) for k, default in NODE_KEYS.items()}
-        try:
-            config = TeleopConfig.from_dict(params, prefix=ns)
-        except ConfigError as err:
-            rospy.logfatal(str(err))
-            raise
+        config = TeleopConfig.from_dict(params, prefix=ns)
         for key in ("watchdog_rate", "haptic_rate", "status_rate"):
             if float(node_params[key]) <= 0:
                 raise ConfigError(f"{ns}{key} must be > 0, got {node_params[key]}")
@@ -207,6 +204,8 @@ class TeleopNode:
                 out.gripper.force,
             )
             self.pub_grip.publish(grip)
+        if out.clamped:
+            rospy.logwarn_throttle(5.0, f"teleop: {out.clamped} (reported every 5 s)")
         for event in out.events:
             if event.startswith("hold"):
                 rospy.logwarn(f"teleop: {event}")
@@ -227,5 +226,5 @@ class TeleopNode:
 
 def main() -> None:
     rospy.init_node("teleop")
-    TeleopNode()
+    build_node("teleop", TeleopNode)
     rospy.spin()

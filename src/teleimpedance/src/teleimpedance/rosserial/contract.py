@@ -6,14 +6,15 @@ subscribe (with the message type and, for published messages, the documented ran
 fields), and the one parameter namespace it may read. Everything else is refused by the bridge
 with one warning naming the device, the topic and the type, and counted.
 
-The default (config/m5_bridge.yaml, ``contract``)::
+The default (config/m5_bridge.yaml, ``contract``; lists, because the parameter server reads a
+``/`` in a key as a namespace)::
 
     publish:
-      interface/state:
+      - topic: interface/state
         type: teleimpedance_msgs/InterfaceState
         ranges: {fsr_translational: [0, 4095], fsr_rotational: [0, 4095], scaling: [0.0, 1.0]}
     subscribe:
-      interface/haptic: {type: std_msgs/Float32}
+      - {topic: interface/haptic, type: std_msgs/Float32}
     param_namespace: "~device"
 
 The device's log (id 7) and time requests (id 10) are part of the protocol, always allowed.
@@ -27,8 +28,9 @@ from dataclasses import dataclass
 from typing import Any
 
 DEFAULT_CONTRACT: dict[str, Any] = {
-    "publish": {
-        "interface/state": {
+    "publish": [
+        {
+            "topic": "interface/state",
             "type": "teleimpedance_msgs/InterfaceState",
             "ranges": {
                 "fsr_translational": [0, 4095],
@@ -36,8 +38,8 @@ DEFAULT_CONTRACT: dict[str, Any] = {
                 "scaling": [0.0, 1.0],
             },
         }
-    },
-    "subscribe": {"interface/haptic": {"type": "std_msgs/Float32"}},
+    ],
+    "subscribe": [{"topic": "interface/haptic", "type": "std_msgs/Float32"}],
     "param_namespace": "~device",
 }
 
@@ -81,19 +83,20 @@ class DeviceContract:
             raise ContractError(f"{name}: unknown keys {sorted(unknown)}")
         rules: dict[str, tuple[TopicRule, ...]] = {}
         for kind in ("publish", "subscribe"):
-            section = data.get(kind) or {}
-            if not isinstance(section, Mapping):
-                raise ContractError(f"{name}/{kind} must be a mapping topic -> {{type: ...}}")
+            section = data.get(kind) or []
+            if not isinstance(section, list | tuple):
+                raise ContractError(f"{name}/{kind} must be a list of {{topic: ..., type: ...}}")
             out = []
-            for topic, spec in section.items():
-                key = f"{name}/{kind}/{topic}"
-                if not isinstance(topic, str) or not topic:
-                    raise ContractError(f"{key}: the topic must be a non-empty string")
+            for i, spec in enumerate(section):
+                key = f"{name}/{kind}[{i}]"
                 if not isinstance(spec, Mapping) or not isinstance(spec.get("type"), str):
                     raise ContractError(f"{key} must be a mapping with a 'type: pkg/Type' string")
+                topic = spec.get("topic")
+                if not isinstance(topic, str) or not topic:
+                    raise ContractError(f"{key}/topic must be a non-empty string")
                 if "/" not in spec["type"]:
                     raise ContractError(f"{key}/type {spec['type']!r} is not of the form pkg/Type")
-                extra = set(spec) - {"type", "ranges"}
+                extra = set(spec) - {"topic", "type", "ranges"}
                 if extra or (kind == "subscribe" and "ranges" in spec):
                     raise ContractError(f"{key}: unknown keys {sorted(extra or {'ranges'})}")
                 out.append(TopicRule(topic, spec["type"], _ranges(spec.get("ranges"), key)))
@@ -165,7 +168,7 @@ def _ranges(data: Any, key: str) -> tuple[tuple[str, float, float], ...]:
         ):
             raise ContractError(f"{key}/ranges/{field_name} must be [min, max], got {bounds!r}")
         out.append((str(field_name), float(bounds[0]), float(bounds[1])))
-    return tuple(out)
+    return tuple(sorted(out))
 
 
 def range_violation(message: Any, rule: TopicRule) -> str | None:

@@ -155,6 +155,8 @@ class SimRobot:
     ) -> None:
         self.cfg = config if isinstance(config, SimConfig) else SimConfig.from_dict(config)
         self.on_event = on_event or LOG.warning
+        self.last_clamp = ""  # what clamping changed in the last accepted command ("" = nothing)
+        self.clamped_commands = 0
         self.bullet = _Client(pybullet.DIRECT)
         self.client = self.bullet._client
         self.dt = self.cfg.time_step
@@ -290,6 +292,9 @@ class SimRobot:
         self.target_position = p
         self.target_rotation = Rotation.from_quat(qt / norm)
         self.stiffness, self.damping = self.ctrl.clamp_gains(k, d)
+        self.last_clamp = _clamp_report(k, d, self.stiffness, self.damping)
+        if self.last_clamp:
+            self.clamped_commands += 1
         self.command_time = self.time
         if self.holding:
             self.holding = False
@@ -531,3 +536,14 @@ class SimRobot:
             self.bullet.disconnect()
         except pybullet.error:
             pass
+
+
+def _clamp_report(k: np.ndarray, d: np.ndarray, k_used: np.ndarray, d_used: np.ndarray) -> str:
+    """What clamping changed in a command's gains ("" when nothing)."""
+    parts = []
+    for name, asked, used in (("stiffness", k, k_used), ("damping", d, d_used)):
+        if not np.array_equal(asked, used):
+            parts.append(
+                f"{name} {np.round(asked, 1).tolist()} clamped to {np.round(used, 1).tolist()}"
+            )
+    return "; ".join(parts)

@@ -113,6 +113,7 @@ class TeleopOutput:
         scaling: the motion-scaling factor in use [1].
         gripper: a gripper command when the button changed (else None).
         events: human-readable hold/resume transitions since the last step (each once).
+        clamped: what the workspace box changed in the target this step ("" when nothing).
     """
 
     pose: Pose
@@ -123,6 +124,7 @@ class TeleopOutput:
     scaling: float
     gripper: GripperOutput | None = None
     events: list[str] = field(default_factory=list)
+    clamped: str = ""
 
 
 class TeleopCore:
@@ -167,6 +169,7 @@ class TeleopCore:
         self._reason: str | None = None  # None: never stepped
         self._gripper_sent: bool | None = None
         self._latched = False  # a latching fault happened; cleared by teleop off
+        self._clamped = ""
         self.rejected_inputs = 0
 
     # ------------------------------------------------------------------ inputs
@@ -265,6 +268,11 @@ class TeleopCore:
         position = target.position
         if clamp:
             position = np.clip(position, self._ws_min, self._ws_max)
+            if not np.array_equal(position, target.position):
+                self._clamped = (
+                    f"target {np.round(target.position, 3).tolist()} m clamped to the workspace "
+                    f"box at {np.round(position, 3).tolist()} m"
+                )
         delta = position - self._command.position
         dist = float(np.linalg.norm(delta))
         max_step = c.max_speed * dt
@@ -305,6 +313,7 @@ class TeleopCore:
             self._t_command = t
         assert self._t_command is not None
         events: list[str] = []
+        self._clamped = ""
         reason = self.hold_reason(t)
         if reason != self._reason:
             if reason:
@@ -365,6 +374,7 @@ class TeleopCore:
             scaling=scale,
             gripper=gripper,
             events=events,
+            clamped=self._clamped,
         )
 
     @property
