@@ -96,10 +96,20 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
     new_pid = wait_until(lambda: (p := node_pid(name)) not in (None, pid) and p, 60.0)
     t_back, w_back = rospy.get_time(), time.monotonic()
     resumed = wait_until(lambda: following(probe, t_back), 60.0)
-    t_resume = rospy.get_time()
     after = {n: node_pid(n) for n in others}
     with probe.lock:
+        # The first status after the node is back that follows the hand again: the resume.
+        t_resume = min(
+            (t for t, s in probe.status if t >= t_back and not s["holding"]),
+            default=rospy.get_time(),
+        )
         held = [s["reason"] for t, s in probe.status if t_kill <= t <= t_resume and s["holding"]]
+    if name == "teleop":
+        # Its own death: sim_robot holds when the commands stop (command_timeout); the hold
+        # lasts until the respawned teleop commands again.
+        t_resume = t_back
+    elif not held:
+        t_resume = t_kill  # teleop never needed to hold: it kept following the hand
     ee = probe.window(probe.ee, t_kill, t_resume)
     return {
         "measured": True,
@@ -108,8 +118,8 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
         "held": bool(held),
         "reasons": sorted(set(held)),
         "hold_distance_mm": float(np.max(np.linalg.norm(ee - ee_kill, axis=1)) * 1e3)
-        if len(ee)
-        else float("nan"),
+        if len(ee) and t_resume > t_kill
+        else 0.0,
         "respawn_wall_s": float(w_back - w_kill),
         "resume_sim_s": float(t_resume - t_kill),
         "others_restarted": sorted(n for n in others if before[n] != after[n]),

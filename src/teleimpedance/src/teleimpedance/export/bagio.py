@@ -9,6 +9,18 @@ data``), decompresses each chunk (none, bz2, lz4) and reads the connection and m
 inside it, like a reindex does in memory. The file itself is never modified. A chunk cut short
 by the kill is read up to its last complete message (uncompressed chunks) or dropped (compressed
 chunks, which cannot be decoded partially); both cases are reported in :attr:`BagSource.warnings`.
+
+Damage (overwritten or zeroed bytes) costs only what it covers:
+
+* with an intact index, :class:`IndexedBag` reads message by message through the index: a chunk
+  that does not decode costs that chunk, a damaged record that record, and the lost messages'
+  times are known from the index;
+* without a readable index (or with a damaged chunk header, which rosbags refuses at open), the
+  scan checks each record header (known field names, an op code, lengths inside the file) and,
+  on damage, resynchronises on the next valid record, inside uncompressed chunks too.
+
+Each loss is one warning naming the file, the bytes or messages lost and the time span (seconds
+from the bag's first message), and is kept in :attr:`BagSource.lost_spans`.
 """
 
 from __future__ import annotations
@@ -60,6 +72,7 @@ class BagSource:
     connections: list[BagConnection]
     warnings: list[str] = field(default_factory=list)
     recovered: bool = False
+    lost_spans: list[tuple[int, int]] = field(default_factory=list)  # (t0, t1) ns, receive time
 
     def messages(self, connection_ids: set[int]) -> Iterator[tuple[int, int, bytes]]:
         """Yield ``(connection id, receive time ns, raw bytes)`` in bag order."""
@@ -101,25 +114,151 @@ class IndexedBag(BagSource):
         super().__init__(path=path, connections=conns)
 
     def messages(self, connection_ids: set[int]) -> Iterator[tuple[int, int, bytes]]:
-        wanted = [c for c in self._reader.connections if c.id in connection_ids]
-        if not wanted:
-            return
-        for conn, stamp, raw in self._reader.messages(connections=wanted):
-            yield conn.id, stamp, raw
+        """Through the index, entry by entry: damage costs the chunk or record it hits."""
+        import heapq
+
+        reader = self._reader
+        indexes = [reader.indexes[c.id] for c in reader.connections if c.id in connection_ids]
+        chunk_pos, chunk, bad_chunk = -1, b"", False
+        lost: list[int] = []
+        for entry in heapq.merge(*indexes):
+            if entry.chunk_pos != chunk_pos:
+                chunk_pos, bad_chunk = entry.chunk_pos, False
+                try:
+                    header = reader.chunks[chunk_pos]
+                    assert reader.bio is not None
+                    reader.bio.seek(header.datapos)
+                    chunk = header.decompressor(reader.bio.read(header.datasize))
+                except Exception:
+                    bad_chunk = True
+            if bad_chunk:
+                lost.append(entry.time)
+                continue
+            raw = _indexed_record(chunk, entry.offset)
+            if raw is None:
+                lost.append(entry.time)
+                continue
+            yield raw[0], entry.time, raw[1]
+        if lost:
+            self._report_lost(lost)
+
+    def _report_lost(self, times: list[int]) -> None:
+        t0, t1 = min(times), max(times)
+        if (t0, t1) in self.lost_spans:
+            return  # the same damage met again by another read
+        self.lost_spans.append((t0, t1))
+        origin = min((e[0].time for e in self._reader.indexes.values() if e), default=t0)
+        self.warnings.append(
+            f"{self.path.name}: {len(times)} messages in damaged records or chunks skipped "
+            f"(lost span {(t0 - origin) / 1e9:.3f}..{(t1 - origin) / 1e9:.3f} s)"
+        )
 
     def edges(self, connection_id: int) -> tuple[tuple[int, bytes], tuple[int, bytes]] | None:
         index = self._reader.indexes.get(connection_id) or []
         if not index:
             return None
-        conn = next(c for c in self._reader.connections if c.id == connection_id)
-        t0, t1 = index[0].time, index[-1].time
-        first = next(iter(self._reader.messages([conn], start=t0, stop=t0 + 1)))
-        *_, last = self._reader.messages([conn], start=t1, stop=t1 + 1)
-        return (first[1], first[2]), (last[1], last[2])
+        first, last = self._entry(index[0]), self._entry(index[-1])
+        if first is not None and last is not None:
+            return (index[0].time, first), (index[-1].time, last)
+        msgs = list(self.messages({connection_id}))  # an edge is damaged: the valid ones
+        if not msgs:
+            return None
+        return (msgs[0][1], msgs[0][2]), (msgs[-1][1], msgs[-1][2])
+
+    def _entry(self, entry: Any) -> bytes | None:
+        """The raw message of one index entry, None when its chunk or record is damaged."""
+        try:
+            header = self._reader.chunks[entry.chunk_pos]
+            assert self._reader.bio is not None
+            self._reader.bio.seek(header.datapos)
+            chunk = header.decompressor(self._reader.bio.read(header.datasize))
+        except Exception:
+            return None
+        raw = _indexed_record(chunk, entry.offset)
+        return None if raw is None else raw[1]
 
     def close(self) -> None:
         if self._reader.bio is not None:
             self._reader.close()
+
+
+def _indexed_record(chunk: bytes | memoryview, offset: int) -> tuple[int, bytes] | None:
+    """``(conn, raw)`` of the message record an index entry points at (connection records may
+    come first), None when the bytes there are no valid message record."""
+    pos, size = offset, len(chunk)
+    try:
+        while pos + 4 <= size:
+            (hlen,) = struct.unpack_from("<I", chunk, pos)
+            if hlen > _MAX_HEADER or pos + 8 + hlen > size:
+                return None
+            hdr = _fields(chunk[pos + 4 : pos + 4 + hlen])
+            (dlen,) = struct.unpack_from("<I", chunk, pos + 4 + hlen)
+            dstart = pos + 8 + hlen
+            if dstart + dlen > size:
+                return None
+            op = hdr.get("op", b"\xff")[:1]
+            if op == bytes((OP_MSGDATA,)) and len(hdr.get("conn", b"")) == 4:
+                return struct.unpack("<I", hdr["conn"])[0], bytes(chunk[dstart : dstart + dlen])
+            if op != bytes((OP_CONNECTION,)):
+                return None
+            pos = dstart + dlen
+    except (ValueError, UnicodeDecodeError, struct.error):
+        return None
+    return None
+
+
+# What a valid record header holds, for resynchronising after damage.
+_MAX_HEADER = 1 << 16
+_KNOWN_FIELDS = {
+    "op", "conn", "time", "compression", "size", "topic", "ver", "count", "chunk_pos",
+    "start_time", "end_time", "index_pos", "conn_count", "chunk_count",
+}  # fmt: skip
+_REQUIRED = {
+    OP_MSGDATA: {"conn": 4, "time": 8},
+    OP_BAGHEADER: {"index_pos": 8},
+    OP_INDEXDATA: {"ver": 4, "conn": 4, "count": 4},
+    OP_CHUNK: {"compression": 0, "size": 4},
+    OP_CHUNKINFO: {"ver": 4, "chunk_pos": 8, "count": 4},
+    OP_CONNECTION: {"conn": 4, "topic": 0},
+}
+
+
+def _valid_header(buf: bytes | memoryview, pos: int) -> tuple[dict[str, bytes], int, int] | None:
+    """``(fields, data start, data end)`` when a plausible record starts at ``pos``."""
+    size = len(buf)
+    if pos + 8 > size:
+        return None
+    (hlen,) = struct.unpack_from("<I", buf, pos)
+    if not 8 <= hlen <= _MAX_HEADER or pos + 8 + hlen > size:
+        return None
+    try:
+        hdr = _fields(buf[pos + 4 : pos + 4 + hlen])
+    except (ValueError, UnicodeDecodeError):
+        return None
+    op = hdr.get("op", b"")
+    if len(op) != 1 or op[0] not in _REQUIRED or not set(hdr) <= _KNOWN_FIELDS:
+        return None
+    for name, length in _REQUIRED[op[0]].items():
+        if name not in hdr or (length and len(hdr[name]) != length):
+            return None
+    (dlen,) = struct.unpack_from("<I", buf, pos + 4 + hlen)
+    dstart = pos + 8 + hlen
+    if dstart + dlen > size and op[0] != OP_CHUNK:
+        return None
+    return hdr, dstart, dstart + dlen
+
+
+def _resync(buf: bytes | memoryview, pos: int) -> int:
+    """The start of the next plausible record after ``pos`` (``len(buf)`` when none)."""
+    data = buf if isinstance(buf, bytes) else bytes(buf)
+    q = data.find(b"op=", pos + 8)
+    while q >= 0:
+        # The record starts before its op field: try the starts that could hold it.
+        for start in range(max(pos + 1, q - 4 - 256), q - 7):
+            if _valid_header(data, start) is not None:
+                return start
+        q = data.find(b"op=", q + 1)
+    return len(data)
 
 
 def _fields(buf: bytes) -> dict[str, bytes]:
@@ -141,23 +280,31 @@ def _fields(buf: bytes) -> dict[str, bytes]:
 
 def _records(
     buf: bytes | memoryview, start: int = 0
-) -> Iterator[tuple[dict[str, bytes], int, int, bool]]:
-    """Yield ``(header fields, data start, data end, complete)`` for the records in ``buf``."""
+) -> Iterator[tuple[dict[str, bytes] | None, int, int, bool]]:
+    """Yield ``(header fields, data start, data end, complete)`` for the records in ``buf``.
+
+    Damaged bytes (no plausible record header) come as ``(None, first byte, next valid record,
+    False)``: the scan resynchronises there. A record cut by the end of ``buf`` ends the scan.
+    """
     pos = start
     size = len(buf)
     while pos + 4 <= size:
         (hlen,) = struct.unpack_from("<I", buf, pos)
-        if pos + 4 + hlen + 4 > size:
+        if hlen <= _MAX_HEADER and pos + 4 + hlen + 4 > size:
             yield {}, pos, size, False
             return
-        hdr = _fields(buf[pos + 4 : pos + 4 + hlen])
-        (dlen,) = struct.unpack_from("<I", buf, pos + 4 + hlen)
-        dstart = pos + 8 + hlen
-        if dstart + dlen > size:
+        found = _valid_header(buf, pos)
+        if found is None:
+            nxt = _resync(buf, pos)
+            yield None, pos, nxt, False
+            pos = nxt
+            continue
+        hdr, dstart, dend = found
+        if dend > size:
             yield hdr, dstart, size, False
             return
-        yield hdr, dstart, dstart + dlen, True
-        pos = dstart + dlen
+        yield hdr, dstart, dend, True
+        pos = dend
 
 
 def _decompress(kind: str, data: memoryview) -> bytes | memoryview:
@@ -186,12 +333,14 @@ class ScannedBag(BagSource):
         conns: dict[int, dict[str, bytes]] = {}
         warnings = [f"{path.name}: {reason}; recovered by scanning the chunk records"]
         self._chunks.append(view)  # index 0: records outside chunks (an open chunk, below)
+        self._damage: list[tuple[str, int]] = []  # (what, messages read before it)
         try:
             self._scan_file(path, data, view, conns, warnings)
         except (ValueError, KeyError, IndexError, struct.error) as err:
             warnings.append(
                 f"{path.name}: unreadable data at the end ({err}); kept what came before"
             )
+        lost_spans = self._spans(path, warnings)
         if not self._msgs and not conns:
             raise BagError(f"{path}: no readable chunk in an unindexed bag")
         counts: dict[int, int] = {}
@@ -209,7 +358,32 @@ class ScannedBag(BagSource):
                 )
             )
         self._msgs.sort(key=lambda m: m[1])
-        super().__init__(path=path, connections=connections, warnings=warnings, recovered=True)
+        super().__init__(
+            path=path,
+            connections=connections,
+            warnings=warnings,
+            recovered=True,
+            lost_spans=lost_spans,
+        )
+
+    def _damaged(self, what: str) -> None:
+        self._damage.append((what, len(self._msgs)))
+
+    def _spans(self, path: Path, warnings: list[str]) -> list[tuple[int, int]]:
+        """One warning per damage: what was skipped and the time span it may have held (between
+        the messages read just before and just after it, in file order)."""
+        spans = []
+        times = [m[1] for m in self._msgs]
+        origin = min(times, default=0)
+        for what, k in self._damage:
+            t0 = times[k - 1] if k > 0 else origin
+            t1 = times[k] if k < len(times) else max(times, default=origin)
+            spans.append((t0, t1))
+            warnings.append(
+                f"{path.name}: {what}; skipped to the next valid record (lost span "
+                f"{(t0 - origin) / 1e9:.3f}..{(t1 - origin) / 1e9:.3f} s)"
+            )
+        return spans
 
     def _scan_file(
         self,
@@ -220,6 +394,9 @@ class ScannedBag(BagSource):
         warnings: list[str],
     ) -> None:
         for hdr, dstart, dend, complete in _records(data, len(MAGIC)):
+            if hdr is None:
+                self._damaged(f"bytes {dstart}..{dend} damaged")
+                continue
             op = hdr.get("op", b"\xff")[0] if hdr else -1
             if op == OP_CHUNK:
                 kind = hdr["compression"].decode()
@@ -239,9 +416,9 @@ class ScannedBag(BagSource):
                     return
                 try:
                     chunk = _decompress(kind, view[dstart:dend])
-                except Exception as err:  # a damaged chunk: keep what came before
-                    warnings.append(f"{path.name}: chunk at byte {dstart} unreadable ({err})")
-                    return
+                except Exception as err:  # a damaged chunk costs that chunk
+                    self._damaged(f"{kind} chunk at byte {dstart} undecodable ({err})")
+                    continue
                 self._scan_chunk(len(self._chunks), chunk, conns)
                 self._chunks.append(chunk)
                 if not complete:
@@ -291,6 +468,9 @@ class ScannedBag(BagSource):
         self, index: int, chunk: bytes | memoryview, conns: dict[int, dict[str, bytes]]
     ) -> None:
         for hdr, dstart, dend, complete in _records(chunk):
+            if hdr is None:
+                self._damaged(f"bytes {dstart}..{dend} of chunk {index} damaged")
+                continue
             if not complete:
                 break
             op = hdr.get("op", b"\xff")[0]

@@ -655,12 +655,18 @@ def _convert_open(
     for role in ("wrench", "objects", "static", "wrist"):
         if role not in out and (images or role not in ("static", "wrist")):
             warnings.append(f"{bag.name}: no {STREAMS[role].name} messages; key left out")
+    # Damage met while reading (an indexed bag reports the records it skipped as it reads).
+    warnings += [w for w in source.warnings if w not in warnings]
     metadata.update(
         source_bag=bag.name,
         rate_hz=rate_hz,
         clock=clock,
         export_image_downscale=stride,
-        recovered=source.recovered,
+        recovered=source.recovered or bool(source.lost_spans),
+        lost_spans_s=[
+            [round((a - int(grid[0])) / 1e9, 3), round((b - int(grid[0])) / 1e9, 3)]
+            for a, b in source.lost_spans
+        ],
         topics={chosen[r].topic: smp.count for r, smp, _ in samplers.values()},
         t_start_ns=int(grid[0]),
         t_end_ns=int(grid[-1]),
