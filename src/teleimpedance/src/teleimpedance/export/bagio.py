@@ -243,8 +243,6 @@ def _valid_header(buf: bytes | memoryview, pos: int) -> tuple[dict[str, bytes], 
             return None
     (dlen,) = struct.unpack_from("<I", buf, pos + 4 + hlen)
     dstart = pos + 8 + hlen
-    if dstart + dlen > size and op[0] != OP_CHUNK:
-        return None
     return hdr, dstart, dstart + dlen
 
 
@@ -301,6 +299,11 @@ def _records(
             continue
         hdr, dstart, dend = found
         if dend > size:
+            nxt = size if hdr["op"][0] == OP_CHUNK else _resync(buf, pos)
+            if nxt < size:  # a valid record follows: this length is damage, not the cut end
+                yield None, pos, nxt, False
+                pos = nxt
+                continue
             yield hdr, dstart, size, False
             return
         yield hdr, dstart, dend, True
