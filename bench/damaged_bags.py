@@ -87,7 +87,7 @@ def damages(reference: Path) -> dict[str, Callable[[Path], None]]:
         "records in a chunk": lambda p: zero(p, inside),
         "index": lambda p: zero(p, index, min(ZERO, size - index)),
         "tail (cut in the last chunk)": lambda p: p.open("r+b").truncate((chunks[-1] + index) // 2),
-        "two chunk headers": lambda p: (zero(p, chunks[1]), zero(p, chunks[-2])),
+        "two chunk headers": lambda p: (zero(p, chunks[0]), zero(p, chunks[-1])),
     }
 
 

@@ -226,6 +226,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: no bags in {' '.join(args.inputs)}", file=sys.stderr)
         return 2
     out: Path = args.output
+    try:
+        return _export(args, bags, out)
+    except OSError as err:  # the output directory: one line, no traceback
+        where = err.filename or out
+        print(f"error: cannot write the dataset to {where}: {err.strerror or err}", file=sys.stderr)
+        return 2
+
+
+def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
+    """Convert ``bags`` into ``out`` (OSErrors of the output directory propagate)."""
     out.mkdir(parents=True, exist_ok=True)
     target = out / (INDEX_NAME if args.format == "npz" else HDF5_NAME)
     if target.exists() and not args.force:
