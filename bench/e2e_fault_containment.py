@@ -111,7 +111,20 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
     elif not held:
         t_resume = t_kill  # teleop never needed to hold: it kept following the hand
     ee = probe.window(probe.ee, t_kill, t_resume)
+    with probe.lock:
+        trace = [
+            (round(t - t_kill, 3), round(float(np.linalg.norm(v - ee_kill)) * 1e3, 2))
+            for t, v in probe.cmd
+            if t_kill - 0.5 <= t <= t_resume + 0.5
+        ][::5]
+        statuses = [
+            (round(t - t_kill, 3), s["reason"])
+            for t, s in probe.status
+            if t_kill <= t <= t_resume + 1
+        ]
     return {
+        "command_trace_mm": trace,
+        "status_trace": statuses,
         "measured": True,
         "respawned": bool(new_pid),
         "resumed": bool(resumed),
