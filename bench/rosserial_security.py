@@ -131,8 +131,12 @@ def _junk(rng: random.Random, pub_id: int) -> bytes:
     if kind == 4:
         frame[1] = rng.choice([0xFD, 0x00, 0x7F])
         return bytes(frame)
-    if kind == 5:  # valid frame, FSR count outside the 12-bit range
-        return encode_frame(pub_id, _state(1 << 31, rng.randint(4096, 65535)))
+    if kind == 5:  # valid frame, FSR count outside the 12-bit range (unclamped, as a bug would)
+        from teleimpedance_msgs.msg import InterfaceState
+
+        buf = io.BytesIO()
+        InterfaceState(fsr_translational=rng.randint(4096, 65535), seq=1 << 31).serialize(buf)
+        return encode_frame(pub_id, buf.getvalue())
     return encode_frame(pub_id, _state(1 << 31, 5) + rng.randbytes(rng.randint(1, 40)))  # trailing
 
 
@@ -144,9 +148,13 @@ def fuzz(port: int, ns: str, frames: int) -> dict:
     got: set[int] = set()
     bad = [0]
 
+    samples: list = []
+
     def cb(msg) -> None:
         if msg.fsr_translational > 4095 or msg.seq >= 1 << 30:
             bad[0] += 1
+            if len(samples) < 3:
+                samples.append((msg.seq, msg.fsr_translational, msg.fsr_rotational, msg.scaling))
         else:
             got.add(msg.seq)
 
@@ -180,6 +188,7 @@ def fuzz(port: int, ns: str, frames: int) -> dict:
         "junk_items": junk,
         "delivered_pct": 100.0 * len(got - {frames}) / frames,
         "out_of_range_published": bad[0],
+        "bad_samples": samples,
         "seconds": elapsed,
     }
 

@@ -59,7 +59,8 @@ def decode_payload(
 ) -> tuple[genpy.Message | None, str | None]:
     """(message, None) when ``payload`` deserializes into ``cls`` using every byte, else
     (None, the error). genpy ignores bytes after the message, so the decoded message is
-    serialized again and its length compared (trailing bytes are rejected)."""
+    serialized again and compared with the payload (trailing bytes and non-canonical fields are
+    rejected)."""
     try:
         msg = cls()
         msg.deserialize(payload)
@@ -70,6 +71,10 @@ def decode_payload(
     used = out.tell()
     if used != len(payload):
         return None, f"{len(payload) - used} bytes after the {used}-byte message"
+    if out.getvalue() != payload:
+        # Same length, other bytes: a bool that is neither 0 nor 1, a string that is no UTF-8:
+        # not what a real serializer writes.
+        return None, "not a canonical serialization (bool not 0/1 or string not UTF-8)"
     return msg, None
 
 
