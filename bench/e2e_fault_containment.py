@@ -110,7 +110,16 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
         t_resume = t_back
     elif not held:
         t_resume = t_kill  # teleop never needed to hold: it kept following the hand
-    ee = probe.window(probe.ee, t_kill, t_resume)
+    with probe.lock:
+        t_hold = min(
+            (t for t, s in probe.status if t_kill <= t <= t_resume and s["holding"]),
+            default=t_kill,
+        )
+    if name == "teleop":
+        t_hold = t_kill + 0.25  # sim_robot's command_timeout
+    ee = probe.window(probe.ee, t_hold, t_resume)
+    ee_hold = probe.last_before(probe.ee, t_hold)
+    ee_detect = probe.window(probe.ee, t_kill, t_hold)
     with probe.lock:
         trace = [
             (round(t - t_kill, 3), round(float(np.linalg.norm(v - ee_kill)) * 1e3, 2))
@@ -130,8 +139,14 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
         "resumed": bool(resumed),
         "held": bool(held),
         "reasons": sorted(set(held)),
-        "hold_distance_mm": float(np.max(np.linalg.norm(ee - ee_kill, axis=1)) * 1e3)
-        if len(ee) and t_resume > t_kill
+        # Travel from where the robot was when the hold began until teleop resumed.
+        "hold_distance_mm": float(np.max(np.linalg.norm(ee - ee_hold, axis=1)) * 1e3)
+        if len(ee) and t_resume > t_hold
+        else 0.0,
+        "detection_s": float(t_hold - t_kill),
+        # Travel while the fault was not yet detected (teleop still following the live inputs).
+        "travel_before_hold_mm": float(np.max(np.linalg.norm(ee_detect - ee_kill, axis=1)) * 1e3)
+        if len(ee_detect)
         else 0.0,
         "respawn_wall_s": float(w_back - w_kill),
         "resume_sim_s": float(t_resume - t_kill),
@@ -189,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         print(
             f"{name:18s} {str(r['held']):>5s} {r['hold_distance_mm']:8.2f} "
+            f"{r['travel_before_hold_mm']:9.2f} {r['detection_s']:8.2f} "
             f"{r['respawn_wall_s']:9.1f} {r['resume_sim_s']:13.1f}  "
             f"{','.join(r['others_restarted']) or '-'}"
         )
