@@ -195,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         launch.stop()
     print(
-        f"{'node':18s} {'held':>5s} {'hold mm':>8s} {'respawn s':>9s} {'resume s(sim)':>13s}  others"
+        f"{'node':18s} {'held':>5s} {'hold mm':>8s} {'before mm':>9s} {'detect s':>8s} "
+        f"{'respawn s':>9s} {'resume s(sim)':>13s}  others"
     )
     for name in args.nodes:
         r = result.get(name, {})
