@@ -104,8 +104,8 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
     """Figures of one cut: when teleop held, how far the robot went from there, how still it stayed."""
     ee_hold = probe.last_before(probe.ee, t_hold)
     after = probe.window(probe.ee, t_hold, t_end)
-    settled = probe.window(probe.ee, t_hold + 1.0, t_end)
-    cmds = probe.window(probe.cmd, t_hold + 0.2, t_end)
+    settled = probe.window(probe.ee, min(t_hold + 1.0, t_end), t_end)
+    cmds = probe.window(probe.cmd, min(t_hold + 0.2, t_end), t_end)
     ee_cut = probe.last_before(probe.ee, t_cut)
     return {
         "detection_delay": float(t_hold - t_cut),
@@ -123,7 +123,13 @@ def cut(probe: Probe, env: dict, node: str, span: float = 3.0) -> dict:
     subprocess.run(["rosnode", "kill", node], env=env, capture_output=True, check=True)
     t_hold = wait_hold(probe, t_cut)
     probe.wait_sim(max(0.0, t_hold + span - probe._t()))
-    return hold_figures(probe, t_cut, t_hold, probe._t())
+    t_end = probe._t()
+    with probe.lock:
+        # roslaunch respawns the node: the hold is measured until teleop follows again.
+        resumes = [t for t, st in probe.status if t > t_hold and not st["holding"]]
+    if resumes:
+        t_end = min(t_end, resumes[0] - 0.05)
+    return hold_figures(probe, t_cut, t_hold, t_end)
 
 
 def main() -> int:
