@@ -120,6 +120,7 @@ def run_closed_loop(
     gripper_closed = False
     act = None
     holding: bool | None = None
+    reason = ""
     i = 0
     try:
         while sim.time < timeout:
@@ -136,6 +137,7 @@ def run_closed_loop(
                     Pose.from_arrays(hp, hq),
                     TaskInfo(ts.insertion_depth, ts.lateral_error, ts.peg_grasped, ts.success),
                     holding,
+                    reason,
                 )
                 act = op.step(obs)
                 pending.append(
@@ -161,7 +163,7 @@ def run_closed_loop(
             teleop.on_wrench(t, sim.wrench[:3])
             out = teleop.step(t)
             if out is not None:
-                holding = out.holding
+                holding, reason = out.holding, out.reason
                 sim.set_command(out.pose.position, out.pose.quat(), out.stiffness, out.damping)
                 if out.gripper is not None:
                     g = out.gripper
