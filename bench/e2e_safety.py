@@ -104,8 +104,15 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
     """Figures of one cut: when teleop held, how far the robot went from there, how still it stayed."""
     ee_hold = probe.last_before(probe.ee, t_hold)
     after = probe.window(probe.ee, t_hold, t_end)
-    settled = probe.window(probe.ee, min(t_hold + 1.0, t_end), t_end)
-    cmds = probe.window(probe.cmd, min(t_hold + 0.2, t_end), t_end)
+    if len(after) == 0:
+        after = ee_hold[None]
+    # Settled: from 1 s after the hold (or half-way, when the node came back sooner).
+    settled = probe.window(probe.ee, t_hold + min(1.0, (t_end - t_hold) / 2), t_end)
+    if len(settled) < 2:
+        settled = after
+    cmds = probe.window(probe.cmd, t_hold + min(0.2, (t_end - t_hold) / 2), t_end)
+    if len(cmds) < 1:
+        cmds = probe.window(probe.cmd, t_hold, max(t_end, t_hold + 0.2))
     ee_cut = probe.last_before(probe.ee, t_cut)
     return {
         "detection_delay": float(t_hold - t_cut),
