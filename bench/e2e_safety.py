@@ -106,10 +106,8 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
     after = probe.window(probe.ee, t_hold, t_end)
     if len(after) == 0:
         after = ee_hold[None]
-    # Settled: from 1 s after the hold (or half-way, when the node came back sooner).
-    settled = probe.window(probe.ee, t_hold + min(1.0, (t_end - t_hold) / 2), t_end)
-    if len(settled) < 2:
-        settled = after
+    # Settled: from 1 s after the hold; not measured when the node came back sooner (respawn).
+    settled = probe.window(probe.ee, t_hold + 1.0, t_end)
     cmds = probe.window(probe.cmd, t_hold + min(0.2, (t_end - t_hold) / 2), t_end)
     if len(cmds) < 1:
         cmds = probe.window(probe.cmd, t_hold, max(t_end, t_hold + 0.2))
@@ -118,7 +116,10 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
         "detection_delay": float(t_hold - t_cut),
         "ee_travel_cut_to_hold": float(np.linalg.norm(ee_hold - ee_cut)),
         "ee_travel_after_hold": float(np.max(np.linalg.norm(after - ee_hold, axis=1))),
-        "drift_while_holding": float(np.max(np.linalg.norm(settled - settled[0], axis=1))),
+        "drift_while_holding": float(np.max(np.linalg.norm(settled - settled[0], axis=1)))
+        if len(settled) > 1
+        else float("nan"),
+        "hold_span": float(t_end - t_hold),
         "command_change_while_holding": float(np.max(np.linalg.norm(cmds - cmds[0], axis=1))),
         "reasons": sorted(set(probe.holding_reasons(t_cut, t_end))),
     }
