@@ -12,16 +12,15 @@ fusion: rigid                   # rigid (one PnP over all corners, default) | pa
 alpha_threshold: 0.6427876096865394   # paper: keep markers with alpha_i = cos(theta_i) above this [1] (cos 50 deg)
 edge_refinement: true           # rigid: refine corners by fitting lines to the marker edges (removes the detector's sub-pixel bias)
 max_reprojection_error: 4.0     # rigid: reject a pose whose RMS reprojection error is above [px]
-reject_ambiguous: false         # rigid: no pose for a single-face ambiguity that neither visibility nor history resolves
 
-# Gating against the last accepted pose (rigid)
-gate_translation: 0.05          # largest jump [m] ...
-gate_speed: 3.0                 # ... plus this speed [m/s] times the time since the last pose
-gate_rotation_deg: 30.0         # largest rotation jump [deg] ...
-gate_angular_speed_deg: 720.0   # ... plus this angular speed [deg/s] times the time since the last pose
-gate_timeout: 0.5               # after this long with no accepted pose the gate opens [s]
-gate_reacquire_frames: 5        # this many consecutive gated frames agreeing with each other are accepted [1]
-prior_memory: 2.0               # the last pose helps resolve ambiguities for this long [s]
+# Motion gate against the last accepted pose (rigid); the rates are a hand's (docs/tracker.md)
+gate_translation: 0.02          # position noise allowance [m] ...
+gate_speed: 2.0                 # ... plus this hand speed [m/s] times the time since the last pose
+gate_rotation_deg: 10.0         # rotation noise allowance [deg] ...
+gate_angular_speed_deg: 600.0   # ... plus this hand angular speed [deg/s] times the time since the last pose
+gate_timeout: 0.5               # after this long with no accepted pose the tracker acquires afresh (ambiguous frames reported) [s]
+gate_reacquire_frames: 3        # this many consecutive gated, unambiguous frames agreeing with each other are accepted [1]
+prior_memory: 2.0               # the last pose stays a starting hypothesis of the search for this long [s]
 
 # Temporal filter (rigid)
 filter: kalman                  # kalman (constant velocity) | one_euro | none
@@ -46,9 +45,9 @@ min_marker_length_ratio: 0.04   # ArUco3: smallest marker side as a fraction of 
 max_candidates: 3               # distinct initial poses refined by Levenberg-Marquardt [1]
 refine_ratio: 3.0               # only initial poses with RMS <= ratio * best + refine_px are refined [1] ...
 refine_px: 2.0                  # ... [px]
-ambiguity_ratio: 1.5            # candidates with RMS <= ratio * best + ambiguity_px are a tie [1] ...
-ambiguity_px: 0.3               # ... [px]; ties are broken by visibility, then by the last pose
-visibility_alpha: 0.45          # a face facing the camera more than this (cos of the view angle) should be detected [1]
+corner_sigma: 0.25              # smallest corner noise assumed when pose hypotheses are compared [px] (the best RMS if larger)
+tie_sigmas: 4.0                 # hypotheses whose squared-residual sums differ by less than (tie_sigmas * noise)^2 tie: ambiguous [1]
+visibility_alpha: 0.45          # a face facing the camera more than this (cos of the view angle) should be detected; only orders tied hypotheses [1]
 marker_outlier_px: 3.0          # a marker missing the joint pose by more (RMS) is dropped [px]
 min_alpha: 0.3                  # a marker seen more edge-on than this (cos of the view angle, joint pose) is dropped when better ones are seen [1]
 max_marker_error: 1.5           # a marker whose own IPPE fit leaves more RMS error is no image of a square (corner merged with the background): dropped [px]

@@ -198,3 +198,292 @@ def refine_markers_by_edges(
 def refine_corners_by_edges(gray: np.ndarray, corners: np.ndarray, **kwargs: Any) -> np.ndarray:
     """:func:`refine_markers_by_edges` for one marker: (4, 2) in, (4, 2) out."""
     return refine_markers_by_edges(gray, np.reshape(corners, (1, 4, 2)), **kwargs)[0]
+
+
+# Tone-curve invariance (see the module docstring): profiles cross the black border where the
+# next inner cell is white, so the border is a black strip between two white ones.
+STRIP_STEPS = 29  # samples along a profile from OUTSIDE_CELLS outside to INSIDE_CELLS inside
+OUTSIDE_CELLS = 0.7  # profile start outside the marker, in cells (the white margin is one cell)
+INSIDE_CELLS = 1.6  # profile end inside the marker, in cells (within the first inner cell)
+SAMPLES_PER_CELL = 3  # profiles per inner cell along a side, at 0.3, 0.5, 0.7 of the cell
+MIN_CELL_PX = 4.0  # a marker whose border cells are thinner than this [px] is fitted by level
+BISECTIONS = 7  # a crossing is located to 1/128 of a profile step
+
+
+@nb.njit(cache=True, nogil=True)
+def _crossing(
+    gray: np.ndarray, bx: float, by: float, nx: float, ny: float, ua: float, ub: float,
+    level: float,
+) -> float:
+    """Where the bilinear image along (bx, by) + u (nx, ny) crosses ``level`` between ``ua``
+    (on one side of it) and ``ub`` (on the other), by bisection: a linear interpolation between
+    coarse profile samples is biased where a tone curve bends the profile."""
+    above = _bilinear(gray, bx + ua * nx, by + ua * ny) >= level
+    for _ in range(BISECTIONS):
+        um = 0.5 * (ua + ub)
+        if (_bilinear(gray, bx + um * nx, by + um * ny) >= level) == above:
+            ua = um
+        else:
+            ub = um
+    return 0.5 * (ua + ub)
+
+
+@nb.njit(cache=True, nogil=True)
+def _homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The 3x3 homography (h33 = 1) mapping 4 points ``src`` to ``dst`` (4, 2)."""
+    A = np.zeros((8, 8))
+    b = np.zeros(8)
+    for k in range(4):
+        x, y = src[k, 0], src[k, 1]
+        u, v = dst[k, 0], dst[k, 1]
+        A[2 * k, 0], A[2 * k, 1], A[2 * k, 2] = x, y, 1.0
+        A[2 * k, 6], A[2 * k, 7] = -u * x, -u * y
+        A[2 * k + 1, 3], A[2 * k + 1, 4], A[2 * k + 1, 5] = x, y, 1.0
+        A[2 * k + 1, 6], A[2 * k + 1, 7] = -v * x, -v * y
+        b[2 * k], b[2 * k + 1] = u, v
+    h = np.linalg.solve(A, b)
+    H = np.ones((3, 3))
+    for k in range(8):
+        H[k // 3, k % 3] = h[k]
+    return H
+
+
+@nb.njit(cache=True, nogil=True)
+def _apply(H: np.ndarray, x: float, y: float) -> tuple[float, float]:
+    w = H[2, 0] * x + H[2, 1] * y + H[2, 2]
+    return (
+        (H[0, 0] * x + H[0, 1] * y + H[0, 2]) / w,
+        (H[1, 0] * x + H[1, 1] * y + H[1, 2]) / w,
+    )
+
+
+@nb.njit(
+    nb.float64[:, :, ::1](
+        _IMAGE, _CORNERS, nb.types.Array(nb.uint8, 3, "A", readonly=True), nb.int64,
+        nb.float64, nb.float64, nb.uint8[::1],
+    ),
+    cache=True,
+    nogil=True,
+)
+def _refine_strips(
+    gray: np.ndarray,
+    corners: np.ndarray,
+    white: np.ndarray,
+    cells: int,
+    max_shift: float,
+    min_side: float,
+    done: np.ndarray,
+) -> np.ndarray:
+    m = corners.shape[0]
+    out = corners.copy()
+    n_inner = cells - 2
+    per_side = n_inner * SAMPLES_PER_CELL
+    profile = np.empty(STRIP_STEPS)
+    # Marker-plane geometry in cells: corner i, side direction, inward normal (OpenCV order).
+    n_cells = float(cells)
+    P = np.array([[0.0, 0.0], [n_cells, 0.0], [n_cells, n_cells], [0.0, n_cells]])
+    Dir = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    Inw = np.array([[0.0, 1.0], [-1.0, 0.0], [0.0, -1.0], [1.0, 0.0]])
+    pts = np.empty((4, per_side, 2))  # outer-edge crossings [px]
+    normals = np.empty((4, 2))
+    count = np.zeros(4, dtype=np.int64)
+    bias = np.empty((4, per_side))  # outer crossing minus the strip-centre estimate [px]
+    nbias = np.zeros(4, dtype=np.int64)
+    line = np.empty((4, 4))
+    side = np.empty(4)
+    for k in range(m):
+        c = corners[k]
+        for i in range(4):
+            j = (i + 1) % 4
+            side[i] = math.hypot(c[j, 0] - c[i, 0], c[j, 1] - c[i, 1])
+        if min(side[0], side[1], side[2], side[3]) < min_side:
+            continue
+        H = _homography(P, c)
+        # A border foreshortened to a few pixels holds no clean strip: left to the caller.
+        thin = False
+        for i in range(4):
+            j = (i + 1) % 4
+            mx, my = 0.5 * (P[i, 0] + P[j, 0]), 0.5 * (P[i, 1] + P[j, 1])
+            ax, ay = _apply(H, mx, my)
+            qx, qy = _apply(H, mx + Inw[i, 0], my + Inw[i, 1])
+            vx = c[j, 0] - c[i, 0]
+            vy = c[j, 1] - c[i, 1]
+            # Across the side (along its image normal), not along the slanted cell.
+            across = abs((qx - ax) * vy - (qy - ay) * vx) / max(side[i], 1e-9)
+            if across < MIN_CELL_PX:
+                thin = True
+        if thin:
+            continue
+        for i in range(4):
+            j = (i + 1) % 4
+            vx = c[j, 0] - c[i, 0]
+            vy = c[j, 1] - c[i, 1]
+            length = max(side[i], 1e-9)
+            nx = vy / length  # outward image normal of a clockwise side
+            ny = -vx / length
+            normals[i, 0], normals[i, 1] = nx, ny
+            count[i] = 0
+            nbias[i] = 0
+            for cell in range(n_inner):
+                for q in range(SAMPLES_PER_CELL):
+                    a = 1.0 + cell + 0.3 + 0.2 * q  # along the side [cells]
+                    ex = P[i, 0] + a * Dir[i, 0]
+                    ey = P[i, 1] + a * Dir[i, 1]
+                    bx, by = _apply(H, ex, ey)
+                    ix, iy = _apply(H, ex + Inw[i, 0], ey + Inw[i, 1])
+                    cell_px = -((ix - bx) * nx + (iy - by) * ny)  # one cell, along the normal
+                    if cell_px < 1.0:
+                        continue
+                    u0 = OUTSIDE_CELLS * cell_px  # profile from +u0 (outside) to -u1 (inside)
+                    span = (OUTSIDE_CELLS + INSIDE_CELLS) * cell_px
+                    step = span / (STRIP_STEPS - 1)
+                    for s in range(STRIP_STEPS):
+                        u = u0 - s * step
+                        profile[s] = _bilinear(gray, bx + u * nx, by + u * ny)
+                    bright_out = 0.5 * (profile[0] + profile[1])
+                    dark = profile[0]
+                    for s in range(STRIP_STEPS):
+                        dark = min(dark, profile[s])
+                    if bright_out - dark <= MIN_CONTRAST:
+                        continue
+                    level = 0.5 * (dark + bright_out)
+                    s1 = 1  # first sample below the level, from outside
+                    while s1 < STRIP_STEPS and profile[s1] >= level:
+                        s1 += 1
+                    if s1 == STRIP_STEPS:
+                        continue
+                    u_out = _crossing(
+                        gray, bx, by, nx, ny, u0 - (s1 - 1) * step, u0 - s1 * step, level
+                    )
+                    n = count[i]
+                    pts[i, n, 0] = bx + u_out * nx
+                    pts[i, n, 1] = by + u_out * ny
+                    count[i] = n + 1
+                    if white[k, i, cell] == 0:
+                        continue
+                    # The strip's inner edge, at the same level, from the inside end.
+                    s2 = STRIP_STEPS - 1
+                    if profile[s2] < level:
+                        continue
+                    while s2 > s1 and profile[s2 - 1] >= level:
+                        s2 -= 1
+                    if s2 <= s1:
+                        continue
+                    u_in = _crossing(
+                        gray, bx, by, nx, ny, u0 - s2 * step, u0 - (s2 - 1) * step, level
+                    )
+                    # Strip centre minus half a cell: the outer edge, whatever the tone curve.
+                    u_edge = 0.5 * (u_out + u_in) + 0.5 * cell_px
+                    bias[i, nbias[i]] = u_out - u_edge
+                    nbias[i] += 1
+        # Every side's crossings moved by its bias (the marker's median where a side has fewer
+        # than two strip measurements: no white cell next to that border).
+        total = 0
+        for i in range(4):
+            total += nbias[i]
+        allb = np.empty(max(total, 1))
+        t = 0
+        for i in range(4):
+            for s in range(nbias[i]):
+                allb[t] = bias[i, s]
+                t += 1
+        marker_bias = np.median(allb[:total]) if total > 0 else 0.0
+        ok = True
+        for i in range(4):
+            if count[i] < 3:
+                ok = False
+                break
+            d = np.median(bias[i, : nbias[i]]) if nbias[i] >= 2 else marker_bias
+            nx, ny = normals[i, 0], normals[i, 1]
+            mx = 0.0
+            my = 0.0
+            for s in range(count[i]):
+                pts[i, s, 0] -= d * nx
+                pts[i, s, 1] -= d * ny
+                mx += pts[i, s, 0]
+                my += pts[i, s, 1]
+            mx /= count[i]
+            my /= count[i]
+            sxx = 0.0
+            syy = 0.0
+            sxy = 0.0
+            for s in range(count[i]):
+                ex = pts[i, s, 0] - mx
+                ey = pts[i, s, 1] - my
+                sxx += ex * ex
+                syy += ey * ey
+                sxy += ex * ey
+            angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+            line[i, 0], line[i, 1] = mx, my
+            line[i, 2], line[i, 3] = math.cos(angle), math.sin(angle)
+        if not ok:
+            continue
+        for i in range(4):
+            p = (i + 3) % 4
+            d1x, d1y = line[p, 2], line[p, 3]
+            d2x, d2y = line[i, 2], line[i, 3]
+            det = d1y * d2x - d1x * d2y
+            if abs(det) < 1e-6:
+                continue
+            rx = line[i, 0] - line[p, 0]
+            ry = line[i, 1] - line[p, 1]
+            s1 = (ry * d2x - rx * d2y) / det
+            x = line[p, 0] + s1 * d1x
+            y = line[p, 1] + s1 * d1y
+            if math.hypot(x - c[i, 0], y - c[i, 1]) <= max_shift:
+                out[k, i, 0] = x
+                out[k, i, 1] = y
+        done[k] = 1
+    return out
+
+
+def border_white_cells(bits: np.ndarray) -> np.ndarray:
+    """Per side (OpenCV corner order: top, right, bottom, left, each walked clockwise) and per
+    inner cell along it, whether the cell next to the black border is white: (4, n) uint8 from
+    a marker's (n, n) bit matrix (1 = white)."""
+    b = np.asarray(bits, dtype=np.uint8)
+    return np.ascontiguousarray(
+        np.stack([b[0, :], b[:, -1], b[-1, ::-1], b[::-1, 0]]).astype(np.uint8)
+    )
+
+
+def refine_markers_by_strips(
+    gray: np.ndarray,
+    corners: np.ndarray,
+    white: np.ndarray,
+    max_shift: float = 4.0,
+    min_side: float = 12.0,
+) -> np.ndarray:
+    """Refine the four corners of M markers by edge-line fits that do not depend on the
+    camera's tone curve (see the module docstring).
+
+    Args:
+        gray: the grey uint8 image.
+        corners: (M, 4, 2) corners [px] from the detector (OpenCV order).
+        white: (M, 4, n) uint8, :func:`border_white_cells` of each marker (n inner cells).
+        max_shift: a corner moving more than this [px] keeps its original position.
+        min_side: markers with a side shorter than this [px] are returned unchanged.
+
+    Returns:
+        (M, 4, 2) float64 corners [px].
+    """
+    if gray.ndim != 2 or gray.dtype != np.uint8:
+        raise ValueError(f"gray must be a 2-D uint8 image, got {gray.dtype} {gray.shape}")
+    c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    w = np.asarray(white, dtype=np.uint8)
+    if w.ndim != 3 or w.shape[:2] != (c.shape[0], 4):
+        raise ValueError(f"white must be (M, 4, n) for M = {c.shape[0]} markers, got {w.shape}")
+    # The half-cell offset from the strip centre to the edge is measured with the corners'
+    # homography: a second pass, from the first pass' corners, removes the detector's error in it.
+    done = np.zeros(c.shape[0], np.uint8)
+    n = w.shape[2] + 2
+    once = _refine_strips(gray, c, w, n, float(max_shift), float(min_side), done)
+    done[:] = 0
+    twice = _refine_strips(gray, once, w, n, float(max_shift), float(min_side), done)
+    # The shift limit holds against the detector's corners.
+    moved = np.hypot(*(twice - c).transpose(2, 0, 1)) > max_shift
+    twice[moved] = c[moved]
+    rest = done == 0
+    if rest.any():  # markers seen too edge-on (or too small) for the strips: the level fit
+        twice[rest] = _refine(gray, c[rest], 10, 0.2, float(max_shift), float(min_side))
+    return twice

@@ -11,6 +11,7 @@ ideal: publish zero distortion with it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -341,3 +342,113 @@ def random_view_poses(
         T[:3, 3] = centre_C - R_CI.apply(centre_I)
         out.append(T)
     return out
+
+
+@dataclass(frozen=True)
+class CameraEffects:
+    """What a webcam does to the light, in the order it happens (for :class:`WebcamRenderer`).
+
+    Attributes:
+        supersample: the scene is drawn this many times larger and area-averaged down, so every
+            pixel integrates the light over its area (edges are not point-sampled) [1].
+        blur_sigma: Gaussian optical blur at the output resolution [px]; 0 = off.
+        motion_px: motion-blur streak (dx, dy) during the exposure at the output resolution [px];
+            the pose is the one at mid-exposure.
+        exposure: gain on the linear light after the blur, clipped at white [1] (> 1 over-exposes).
+        gamma: tone curve after the blur and exposure, out = 255 (in / 255) ** gamma [1].
+        noise_sigma: Gaussian noise after the tone curve [grey levels].
+    """
+
+    supersample: int = 4
+    blur_sigma: float = 0.7
+    motion_px: tuple[float, float] = (0.0, 0.0)
+    exposure: float = 1.0
+    gamma: float = 1.0
+    noise_sigma: float = 2.0
+
+
+class WebcamRenderer:
+    """The cube as a webcam images it: drawn by :class:`CubeRenderer` at ``supersample`` times the
+    resolution (no effects), blurred there (optics, motion), area-averaged to the output size,
+    then exposure, tone curve and noise: a tone curve after the blur moves grey edges, as a real
+    camera's response does.
+
+    Args:
+        cube, camera_matrix, width, height: as :class:`CubeRenderer` (output resolution).
+        clutter: a cluttered background.
+        seed: seed of the noise.
+    """
+
+    def __init__(
+        self,
+        cube: CubeModel,
+        camera_matrix: np.ndarray,
+        width: int,
+        height: int,
+        supersample: int = 4,
+        clutter: bool = False,
+        seed: int = 0,
+    ) -> None:
+        s = int(supersample)
+        if s < 1:
+            raise ValueError(f"supersample must be >= 1, got {supersample}")
+        self.K = np.asarray(camera_matrix, dtype=float).reshape(3, 3)
+        self.width, self.height, self.supersample = int(width), int(height), s
+        # Output pixel i covers [i - 0.5, i + 0.5]; its s sub-pixels have centres s (i + 0.5) - 0.5.
+        K_hi = self.K.copy()
+        K_hi[0, 0] *= s
+        K_hi[1, 1] *= s
+        K_hi[0, 2] = s * (self.K[0, 2] + 0.5) - 0.5
+        K_hi[1, 2] = s * (self.K[1, 2] + 0.5) - 0.5
+        self._hi = CubeRenderer(cube, K_hi, s * self.width, s * self.height, seed=seed)
+        self._opt = RenderOptions(clutter=clutter)
+        self._rng = np.random.default_rng(seed)
+        self.cube = cube
+
+    def face_quad(self, T_CI: np.ndarray, marker_id: int) -> np.ndarray:
+        """The image quad (4, 2) [px, output resolution] of a whole face (marker and margin)."""
+        face = self.cube.face(marker_id)
+        if face is None:
+            raise ValueError(f"no face with marker id {marker_id}")
+        h = self.cube.cube_size / 2.0
+        T_CA = T_CI @ invert_T(face.T_AI)
+        quad = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]]) @ T_CA[:3, :3].T
+        uvw = (quad + T_CA[:3, 3]) @ self.K.T
+        return uvw[:, :2] / uvw[:, 2:3]
+
+    def render(
+        self,
+        T_CI: np.ndarray | None,
+        effects: CameraEffects | None = None,
+        occluders: list[tuple[np.ndarray, int]] | None = None,
+        occluded_ids: frozenset[int] = frozenset(),
+    ) -> np.ndarray:
+        """One grey uint8 image; ``occluders``: (polygon (N, 2) [px, output resolution], grey
+        level) drawn over the cube before the optics (a finger, the other hand);
+        ``occluded_ids``: faces not drawn (see :meth:`CubeRenderer.render`)."""
+        e = effects or CameraEffects()
+        s = self.supersample
+        hi = self._hi.render(T_CI, options=self._opt, occluded_ids=occluded_ids)
+        for poly, level in occluders or []:
+            pts = np.round((s * (np.asarray(poly) + 0.5) - 0.5) * 16).astype(np.int32)
+            cv2.fillPoly(hi, [pts], int(level), cv2.LINE_8, 4)
+        light = hi.astype(np.float32)
+        if e.blur_sigma > 0:
+            light = cv2.GaussianBlur(light, (0, 0), s * e.blur_sigma)
+        dx, dy = e.motion_px
+        length = math.hypot(dx, dy) * s
+        if length >= 1.0:
+            n = int(math.ceil(length)) | 1
+            kernel = np.zeros((n, n), np.float32)
+            c = n // 2
+            for k in range(4 * n):  # a line through the centre, sampled densely
+                f = k / (4 * n - 1) - 0.5
+                kernel[int(round(c + f * s * dy)), int(round(c + f * s * dx))] += 1.0
+            light = cv2.filter2D(light, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+        img = cv2.resize(light, (self.width, self.height), interpolation=cv2.INTER_AREA)
+        img = np.clip(img * e.exposure, 0.0, 255.0)
+        if e.gamma != 1.0:
+            img = 255.0 * (img / 255.0) ** e.gamma
+        if e.noise_sigma > 0:
+            img = img + self._rng.normal(0.0, e.noise_sigma, img.shape)
+        return np.clip(np.round(img), 0, 255).astype(np.uint8)

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking.cube import CubeModel
-from teleimpedance.tracking.edges import refine_markers_by_edges
+from teleimpedance.tracking.edges import border_white_cells, refine_markers_by_strips
 from teleimpedance.tracking.filters import PoseFilter, make_filter
 from teleimpedance.tracking.geometry import (
     invert_T,
@@ -227,10 +227,14 @@ class RigidSettings:
         refine_ratio: only candidates with an initial RMS error <= ratio * best + refine_px are
             refined (the others are clearly wrong) [1].
         refine_px: see refine_ratio [px].
-        ambiguity_ratio: candidates with RMS error <= ratio * best + ambiguity_px tie [1].
-        ambiguity_px: see ambiguity_ratio [px].
+        corner_sigma: the smallest corner noise assumed when hypotheses are compared [px]; the
+            noise is taken as the larger of this and the best hypothesis' RMS error.
+        tie_sigmas: two pose hypotheses tie (the corners cannot tell them apart) when their
+            sums of squared corner residuals differ by less than (tie_sigmas * noise)^2, i.e.
+            their likelihood ratio is below exp(tie_sigmas^2 / 2) [1].
         visibility_alpha: a face with cos(view angle) above this, inside the image, should be
-            detected; a candidate predicting such an undetected face is less likely [1].
+            detected; among tied hypotheses one predicting such an undetected face is reported
+            last (it only orders a tie, it never resolves one) [1].
         marker_outlier_px: a marker whose corners miss the joint pose by more (RMS) is dropped [px].
         min_alpha: a marker seen more edge-on than this (cos of the angle between the view ray
             and its normal, under the joint pose) is dropped when better ones are seen: the corners
@@ -245,8 +249,8 @@ class RigidSettings:
     max_candidates: int = 3
     refine_ratio: float = 3.0
     refine_px: float = 2.0
-    ambiguity_ratio: float = 1.5
-    ambiguity_px: float = 0.3
+    corner_sigma: float = 0.25
+    tie_sigmas: float = 4.0
     visibility_alpha: float = 0.45
     marker_outlier_px: float = 3.0
     min_alpha: float = 0.3
@@ -256,15 +260,17 @@ class RigidSettings:
 
 @dataclass(frozen=True)
 class RigidSolution:
-    """T_CI, its RMS reprojection error [px], the markers used, and whether a single-face
-    ambiguity was left unresolved; ``sq_residuals``: squared reprojection error of every used
-    corner, marker by marker [px^2] (None when not computed)."""
+    """T_CI (the best hypothesis on the corners), its RMS reprojection error [px], the markers
+    used, and whether other, distinct hypotheses fit the corners equally well (``ties``: their
+    (T_CI, RMS error [px]), best first); ``sq_residuals``: squared reprojection error of every
+    used corner, marker by marker [px^2] (None when not computed)."""
 
     T_CI: np.ndarray
     rms: float
     marker_ids: list[int]
     ambiguous: bool
     sq_residuals: np.ndarray | None = field(default=None, repr=False, compare=False)
+    ties: tuple[tuple[np.ndarray, float], ...] = field(default=(), repr=False, compare=False)
 
 
 def _project(obj_I: np.ndarray, T_CI: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -439,9 +445,9 @@ class RigidSolver:
         Returns None (use :meth:`solve`) unless the refined pose fits every used marker within
         ``track_px`` RMS; markers seen edge-on under the last pose stay out as in :meth:`solve`.
         With a single usable marker (one square has two poses that fit it, the planar
-        ambiguity) the refined pose must also tie with the better of the marker's two IPPE poses
-        (``ambiguity_ratio``, ``ambiguity_px``); otherwise refining the last pose would keep a
-        wrong one for as long as it still fits within ``track_px``.
+        ambiguity) the refined pose must also tie (``tie_sigmas``) with the better of the
+        marker's two IPPE poses; otherwise refining the last pose would keep a wrong one for as
+        long as it still fits within ``track_px``.
         """
         s = self.settings
         ids = [d.marker_id for d in detections]
@@ -464,9 +470,15 @@ class RigidSolver:
             )
             if n == 0 or errs is None:
                 return None
-            if rms > float(np.min(errs)) * s.ambiguity_ratio + s.ambiguity_px:
+            if not self.ties(4 * rms * rms, 4 * float(np.min(errs)) ** 2, float(np.min(errs))):
                 return None
         return RigidSolution(T, rms, sorted(used), False, sq)
+
+    def ties(self, sq_sum: float, best_sq_sum: float, best_rms: float) -> bool:
+        """True when a hypothesis with the sum of squared corner residuals ``sq_sum`` [px^2]
+        cannot be told apart from the best one (``best_sq_sum``, RMS ``best_rms``) [px]."""
+        noise = max(self.settings.corner_sigma, best_rms)
+        return sq_sum - best_sq_sum <= (self.settings.tie_sigmas * noise) ** 2
 
     def _best(
         self,
@@ -500,26 +512,30 @@ class RigidSolver:
             # Two starts that converged to the same pose are one candidate, not a tie.
             if math.isfinite(err) and not any(_same_pose(T_ref, r[1], 1e-3, 1.0) for r in refined):
                 refined.append((err, T_ref, sq))
+        ids = sorted(detected)
+        # A hypothesis that shows a detected face from behind is impossible, not merely worse.
+        refined = [r for r in refined if min(self.face_alpha_list(r[1], ids)) > 0.0]
         if not refined:
             return None
         refined.sort(key=lambda r: r[0])
         best_err = refined[0][0]
-        ties = [r for r in refined if r[0] <= best_err * s.ambiguity_ratio + s.ambiguity_px]
-        ids = sorted(detected)
-        if len(ties) == 1:
+        n = len(refined[0][2])
+        ties = [
+            r
+            for r in refined[1:]
+            if self.ties(n * r[0] * r[0], n * best_err * best_err, best_err)
+            and not _same_pose(r[1], refined[0][1], 0.01, 5.0)
+        ]
+        if not ties:
             return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
-
-        def key(r: tuple[float, np.ndarray, np.ndarray]) -> tuple[int, float, float]:
-            mismatch = self._visibility_mismatch(r[1], detected, K, image_size)
-            closeness = pose_error(r[1], prior)[1] if prior is not None else 0.0
-            return mismatch, closeness, r[0]
-
-        keys = [key(r) for r in ties]
-        order = sorted(range(len(ties)), key=lambda i: keys[i])
-        first, second = keys[order[0]], keys[order[1]]
-        ambiguous = first[0] == second[0] and prior is None
-        err, T, sq = ties[order[0]]
-        return RigidSolution(T, err, ids, ambiguous, sq)
+        # Statistically equal on the corners: the frame is ambiguous. Visibility only orders
+        # the hypotheses (the one predicting an undetected face in clear view last); the
+        # tracker resolves the tie with the motion gate or reports it.
+        tied = [refined[0], *ties]
+        tied.sort(key=lambda r: (self._visibility_mismatch(r[1], detected, K, image_size), r[0]))
+        err, T, sq = tied[0]
+        rest = tuple((r[1], r[0]) for r in tied[1:])
+        return RigidSolution(T, err, ids, True, sq, rest)
 
 
 @dataclass(frozen=True)
@@ -532,31 +548,32 @@ class TrackerConfig:
         edge_refinement: rigid: refine the corners by line fits to the marker edges
             (:mod:`teleimpedance.tracking.edges`); the paper fusion keeps the detector's corners.
         max_reprojection_error: rigid: reject a pose whose RMS reprojection error is above [px].
-        reject_ambiguous: rigid: no pose for an unresolved single-face ambiguity with no history.
-        gate_translation: rigid: largest jump from the last accepted pose, plus speed * dt [m].
-        gate_speed: rigid: largest believable hand speed for the gate [m/s].
-        gate_rotation_deg: rigid: largest rotation jump, plus angular speed * dt [deg].
-        gate_angular_speed_deg: rigid: largest believable angular speed [deg/s].
-        gate_timeout: rigid: after this long with no accepted pose the gate opens [s].
-        gate_reacquire_frames: rigid: this many consecutive gated frames that agree with each
-            other are accepted as the new pose [1].
+        gate_translation: rigid: the motion gate's allowance for measurement noise in position,
+            added to gate_speed * dt [m].
+        gate_speed: rigid: the fastest hand speed the gate believes [m/s].
+        gate_rotation_deg: rigid: the gate's allowance for rotation noise, added to
+            gate_angular_speed_deg * dt [deg].
+        gate_angular_speed_deg: rigid: the fastest hand rotation the gate believes [deg/s].
+        gate_timeout: rigid: after this long with no accepted pose the tracker acquires afresh
+            (no gate, and an ambiguous frame is reported, not resolved) [s].
+        gate_reacquire_frames: rigid: this many consecutive gated, unambiguous frames that
+            agree with each other are accepted as the new pose [1].
         filter: rigid: ``kalman``, ``one_euro`` or ``none``.
         filter_reset_gap: rigid: a gap between accepted poses longer than this resets the filter,
             so a re-acquired pose is not blended with a stale one [s].
-        prior_memory: rigid: how long the last pose helps to resolve ambiguities [s].
+        prior_memory: rigid: how long the last pose stays a starting hypothesis of the search [s].
     """
 
     fusion: str = "rigid"
     alpha_threshold: float = PAPER_ALPHA_THRESHOLD
     edge_refinement: bool = True
     max_reprojection_error: float = 4.0
-    reject_ambiguous: bool = False
-    gate_translation: float = 0.05
-    gate_speed: float = 3.0
-    gate_rotation_deg: float = 30.0
-    gate_angular_speed_deg: float = 720.0
+    gate_translation: float = 0.02
+    gate_speed: float = 2.0
+    gate_rotation_deg: float = 10.0
+    gate_angular_speed_deg: float = 600.0
     gate_timeout: float = 0.5
-    gate_reacquire_frames: int = 5
+    gate_reacquire_frames: int = 3
     filter: str = "kalman"
     filter_reset_gap: float = 0.3
     prior_memory: float = 2.0
@@ -582,8 +599,12 @@ class TrackResult:
         marker_ids: the markers that entered the pose.
         weights: their normalised weights (paper: alpha_i; rigid: alpha_i of the final pose).
         reprojection_error: RMS reprojection error of the used corners [px].
-        reason: why the frame is not valid ("" when valid).
-        ambiguous: a single-face ambiguity was left unresolved.
+        reason: why the frame is not valid ("" when valid): ``no markers``, ``no consistent
+            pose``, ``reprojection error``, ``ambiguous`` (several distinct poses fit the
+            corners equally well and the motion gate cannot tell them apart), ``gated`` (the
+            pose moved faster than a hand can), each followed by ``: `` and details.
+        ambiguous: several distinct poses fit the corners equally well (a valid frame: the
+            motion gate picked one).
         detections: the cube's detected markers (for drawing).
         processing_time: wall time of :meth:`CubeTracker.process` [s].
     """
@@ -628,13 +649,22 @@ class CubeTracker:
         self.detector = make_detector(cube, detector)
         self.solver = RigidSolver(cube, rigid)
         self.filter: PoseFilter = make_filter(self.config.filter, **(filter_params or {}))
+        dictionary = cube.aruco_dictionary()
+        self._white = {
+            i: border_white_cells(
+                cv2.aruco.Dictionary.getBitsFromByteList(
+                    dictionary.bytesList[i : i + 1], dictionary.markerSize
+                )
+            )
+            for i in cube.ids
+        }
         self.reset()
 
     def reset(self) -> None:
         """Forget the history (last pose, gate and filter state)."""
         self._last_T_WhI: np.ndarray | None = None
         self._last_t: float | None = None
-        self._gated: list[np.ndarray] = []
+        self._gated: list[tuple[np.ndarray, float]] = []
         self.filter.reset()
 
     def process(self, image: np.ndarray, K: np.ndarray, D: np.ndarray, t: float) -> TrackResult:
@@ -653,7 +683,11 @@ class CubeTracker:
         detections, _ = detect_markers(self.detector, gray, self.cube)
         if self.config.edge_refinement and self.config.fusion == "rigid":
             if detections:
-                refined = refine_markers_by_edges(gray, np.array([d.corners for d in detections]))
+                refined = refine_markers_by_strips(
+                    gray,
+                    np.array([d.corners for d in detections]),
+                    np.array([self._white[d.marker_id] for d in detections]),
+                )
                 detections = [
                     Detection(d.marker_id, c) for d, c in zip(detections, refined, strict=True)
                 ]
@@ -742,17 +776,16 @@ class CubeTracker:
             return TrackResult(
                 False, reason=f"reprojection error {sol.rms:.1f} px", reprojection_error=sol.rms
             )
-        if sol.ambiguous and c.reject_ambiguous:
-            return TrackResult(False, reason="ambiguous single face", ambiguous=True)
-        T_WhI = self.T_WhC @ sol.T_CI
-        if not self._gate(T_WhI, t):
+        T_WhI, err, why = self._decide(sol, t)
+        if T_WhI is None:
             return TrackResult(
-                False, reason="gated: jump from the last pose", reprojection_error=sol.rms
+                False, reason=why, reprojection_error=sol.rms, ambiguous=sol.ambiguous
             )
         if self._last_t is not None and t - self._last_t > c.filter_reset_gap:
             self.filter.reset()
         self._last_T_WhI, self._last_t = T_WhI, t
-        alphas = [max(a, 0.0) for a in self.solver.face_alpha_list(sol.T_CI, sol.marker_ids)]
+        T_CI = self.T_CWh @ T_WhI
+        alphas = [max(a, 0.0) for a in self.solver.face_alpha_list(T_CI, sol.marker_ids)]
         total = sum(alphas)
         weights = [a / total for a in alphas] if total > 0 else [1 / len(alphas)] * len(alphas)
         return TrackResult(
@@ -761,36 +794,66 @@ class CubeTracker:
             T_WhI,
             marker_ids=sol.marker_ids,
             weights=weights,
-            reprojection_error=sol.rms,
+            reprojection_error=err,
             ambiguous=sol.ambiguous,
         )
 
-    def _gate(self, T_WhI: np.ndarray, t: float) -> bool:
-        """True if the pose may be accepted (and bookkeeping of gated frames)."""
+    def _motion(self, T_WhI: np.ndarray, dt: float) -> float:
+        """The motion from the last accepted pose as a fraction of what the gate allows in dt
+        (<= 1: a hand can do it)."""
         c = self.config
-        if self._last_T_WhI is None or self._last_t is None:
-            return True
-        dt = t - self._last_t
-        if dt > c.gate_timeout:
+        dp, dr = pose_error(T_WhI, self._last_T_WhI)  # type: ignore[arg-type]
+        return max(
+            dp / (c.gate_translation + c.gate_speed * dt),
+            dr / (c.gate_rotation_deg + c.gate_angular_speed_deg * dt),
+        )
+
+    def _decide(self, sol: RigidSolution, t: float) -> tuple[np.ndarray | None, float, str]:
+        """The pose to publish from the hypotheses of ``sol`` (T_WhI, its RMS error), or None
+        and the reason. An ambiguity is resolved only by the motion gate (one tied hypothesis a
+        hand can reach from the last pose and the others not, or clearly farther), never
+        guessed; a hypothesis no hand can reach is gated until it persists, unambiguous."""
+        c = self.config
+        hyps = [(self.T_WhC @ sol.T_CI, sol.rms)]
+        hyps += [(self.T_WhC @ T, e) for T, e in sol.ties]
+        last_t = self._last_t
+        if self._last_T_WhI is None or last_t is None or t - last_t > c.gate_timeout:
             self._gated.clear()
-            return True
-        dp, dr = pose_error(T_WhI, self._last_T_WhI)
-        if dp <= c.gate_translation + c.gate_speed * dt and dr <= (
-            c.gate_rotation_deg + c.gate_angular_speed_deg * dt
-        ):
+            if sol.ambiguous:
+                return None, sol.rms, f"ambiguous: {len(hyps)} poses fit the corners equally"
+            return hyps[0][0], sol.rms, ""
+        dt = max(t - last_t, 0.0)
+        moves = sorted((self._motion(T, dt), k) for k, (T, _) in enumerate(hyps))
+        m0, k0 = moves[0]
+        if m0 <= 1.0:
+            if len(moves) > 1 and moves[1][0] <= 1.0 and m0 > 0.5 * moves[1][0]:
+                return None, sol.rms, (
+                    f"ambiguous: {len(hyps)} poses fit the corners and the motion gate "
+                    f"({m0:.2f} and {moves[1][0]:.2f} of the motion a hand makes in {dt:.3f} s)"
+                )
             self._gated.clear()
-            return True
-        # A jump: accept it only after several consecutive frames agree with each other.
+            return hyps[k0][0], hyps[k0][1], ""
+        # Faster than a hand: a new pose is believed once it persists, unambiguous.
+        if sol.ambiguous:
+            self._gated.clear()
+            return None, sol.rms, f"gated: {len(hyps)} equally fitting poses, none reachable"
+        T_new = hyps[0][0]
         if self._gated:
-            dp2, dr2 = pose_error(T_WhI, self._gated[-1])
-            if dp2 > c.gate_translation or dr2 > c.gate_rotation_deg:
+            T_prev, t_prev = self._gated[-1]
+            dp2, dr2 = pose_error(T_new, T_prev)
+            gap = max(t - t_prev, 0.0)
+            if dp2 > c.gate_translation + c.gate_speed * gap or dr2 > (
+                c.gate_rotation_deg + c.gate_angular_speed_deg * gap
+            ):
                 self._gated.clear()
-        self._gated.append(T_WhI)
+        self._gated.append((T_new, t))
         if len(self._gated) >= c.gate_reacquire_frames:
             self._gated.clear()
             self.filter.reset()
-            return True
-        return False
+            return T_new, sol.rms, ""
+        return None, sol.rms, (
+            f"gated: jump from the last pose ({m0:.1f}x the motion a hand makes in {dt:.3f} s)"
+        )
 
 
 def draw_debug(
