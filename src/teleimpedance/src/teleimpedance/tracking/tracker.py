@@ -44,6 +44,7 @@ from teleimpedance.tracking.pnp import (
 )
 
 PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
+EDGE_ON_SIGMA_PX = 1.5  # corner noise of a marker seen nearly edge-on, when it tells ties apart
 _IDENTITY = np.eye(4)
 _IDENTITY.setflags(write=False)
 
@@ -413,7 +414,15 @@ class RigidSolver:
         for _ in range(3):  # further passes only after dropping a marker
             obj = np.concatenate([self._corners_I[i] for i in used])
             pix = np.concatenate([by_id[i] for i in used])
-            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI)
+            # Edge-on markers left out of the fit still tell a flipped hypothesis apart.
+            edge_on = [i for i in by_id if i not in used and i in self._corners_I]
+            extra = None
+            if edge_on:
+                extra = (
+                    np.concatenate([self._corners_I[i] for i in edge_on]),
+                    np.concatenate([by_id[i] for i in edge_on]),
+                )
+            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI, extra)
             if best is None or len(used) < 2:
                 return best
             alphas = self.face_alphas(best.T_CI, used)
@@ -489,6 +498,7 @@ class RigidSolver:
         detected: set[int],
         image_size: tuple[int, int],
         prior: np.ndarray | None,
+        extra: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> RigidSolution | None:
         s = self.settings
         scored = _score_candidates(obj, pix, cands, K)
@@ -526,6 +536,20 @@ class RigidSolver:
             if self.ties(n * r[0] * r[0], n * best_err * best_err, best_err)
             and not _same_pose(r[1], refined[0][1], 0.01, 5.0)
         ]
+        if ties and extra is not None:
+            # The edge-on markers' corners (ill-defined along their edges: EDGE_ON_SIGMA_PX)
+            # rule out the hypotheses that misplace them.
+            tied = [refined[0], *ties]
+            s_extra = [float(squared_residuals(extra[0], extra[1], K, r[1]).sum()) for r in tied]
+            lowest = min(s_extra)
+            keep = [
+                r
+                for r, e in zip(tied, s_extra, strict=True)
+                if e - lowest <= (s.tie_sigmas * EDGE_ON_SIGMA_PX) ** 2
+            ]
+            keep = keep or tied
+            refined, ties = [keep[0]], keep[1:]
+            best_err = keep[0][0]
         if not ties:
             return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
         # Statistically equal on the corners: the frame is ambiguous. Visibility only orders
