@@ -106,6 +106,7 @@ def test_virtual_webcam_to_tracker_publishes_the_hand_pose_at_camera_rate(start_
         assert cam.alive(), cam.log_text()[-2000:]
         with lock:
             assert not any(s.valid for s in statuses)
+            assert all(s.reason == "no markers" for s in statuses)  # why, in the status
             assert not poses
         R = Rotation.from_euler("xyz", [5, -10, 35], degrees=True)
         target = np.array([0.03, -0.02, 0.01])
@@ -145,7 +146,7 @@ def test_virtual_webcam_to_tracker_publishes_the_hand_pose_at_camera_rate(start_
         sent = set(stamps)
         during = [m for _, m in got if m.header.stamp <= stamps[-1]]
         assert sum(m.header.stamp in sent for m in during) >= 0.7 * len(during)
-        assert valid and valid[-1].markers_used >= 1
+        assert valid and valid[-1].markers_used >= 1 and valid[-1].reason == ""
         assert abs(sum(valid[-1].weights) - 1.0) < 1e-4
         tf = buffer.lookup_transform("human_world", "interface", rospy.Time(0), rospy.Duration(2.0))
         assert abs(tf.transform.translation.x - target[0]) < 0.003

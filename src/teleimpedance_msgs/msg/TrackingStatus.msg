@@ -7,3 +7,4 @@ float32[] weights           # their normalised weights alpha_i [1, sum 1]
 float32 reprojection_error  # RMS reprojection error of the used corners [px]
 bool valid                  # false: no pose this frame (lost, gated or ambiguous)
 float32 processing_time     # wall time spent on this frame [ms]
+string reason               # why not valid ("" when valid): no markers | no consistent pose | reprojection error | ambiguous | gated, then ": " and details

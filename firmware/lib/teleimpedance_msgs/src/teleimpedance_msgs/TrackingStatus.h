@@ -13,7 +13,7 @@ namespace teleimpedance_msgs {
 
 struct TrackingStatus {
   static constexpr const char* kType = "teleimpedance_msgs/TrackingStatus";
-  static constexpr const char* kMd5 = "bb2daac9c8604f07b47162d17eb5d871";
+  static constexpr const char* kMd5 = "1b5300875f7d28e9299bb22730d9d032";
 
   std_msgs::Header header;
   uint8_t markers_detected = 0;
@@ -23,12 +23,14 @@ struct TrackingStatus {
   float reprojection_error = 0.0f;
   bool valid = false;
   float processing_time = 0.0f;
+  rosmsg::String reason;
 
   size_t serializedSize() const {
-    size_t rosmsg_size = 19;
+    size_t rosmsg_size = 23;
     rosmsg_size += header.serializedSize();
     rosmsg_size += static_cast<size_t>(marker_ids.size()) * 4;
     rosmsg_size += static_cast<size_t>(weights.size()) * 4;
+    rosmsg_size += reason.size();
     return rosmsg_size;
   }
 
@@ -43,6 +45,7 @@ struct TrackingStatus {
     rosmsg_w.put(reprojection_error);
     rosmsg_w.put(valid);
     rosmsg_w.put(processing_time);
+    rosmsg_w.put(reason);
   }
 
   void deserialize(rosmsg::Reader& rosmsg_r) {
@@ -62,6 +65,7 @@ struct TrackingStatus {
     rosmsg_r.get(reprojection_error);
     rosmsg_r.get(valid);
     rosmsg_r.get(processing_time);
+    rosmsg_r.get(reason);
   }
 };
 

@@ -209,6 +209,7 @@ class ArucoTrackerNode:
         status.reprojection_error = float(result.reprojection_error)
         status.valid = bool(result.valid)
         status.processing_time = float(result.processing_time * 1e3)
+        status.reason = result.reason
         if result.valid and result.T_WhI is not None:
             T = result.T_WhI
             self.pose_msg.header.stamp = stamp

@@ -798,7 +798,7 @@ class CubeTracker:
             return TrackResult(False, reason="no consistent pose")
         if sol.rms > c.max_reprojection_error:
             return TrackResult(
-                False, reason=f"reprojection error {sol.rms:.1f} px", reprojection_error=sol.rms
+                False, reason=f"reprojection error: {sol.rms:.1f} px", reprojection_error=sol.rms
             )
         T_WhI, err, why = self._decide(sol, t)
         if T_WhI is None:
