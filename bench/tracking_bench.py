@@ -20,6 +20,7 @@ import time
 
 import cv2
 import numpy as np
+import tracking_cases
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking.camera_model import CameraModel
@@ -29,9 +30,14 @@ from teleimpedance.tracking.render import CubeRenderer, RenderOptions, random_vi
 from teleimpedance.tracking.tracker import CubeTracker, DetectorSettings, TrackerConfig
 
 
+def _camera(args: argparse.Namespace) -> CameraModel:
+    """The bench's camera: 640x480 at fx 600 px, or scaled to --width (320: 320x240, fx 300)."""
+    return CameraModel.pinhole(args.width, args.width * 3 // 4, 600.0 * args.width / 640)
+
+
 def accuracy_and_speed(args: argparse.Namespace) -> None:
     cube = build_cube()
-    cam = CameraModel.pinhole()
+    cam = _camera(args)
     T_WhC = look_at([0.55, 0.0, 0.25], [0.0, 0.0, 0.0])
     centre_I = cube.face(cube.ids[0]).T_IA[:3, 3] * np.array([0, 0, 1.0])  # type: ignore[union-attr]
     poses = random_view_poses(args.poses, args.seed, camera=cam, cube_centre_I=centre_I)
@@ -54,7 +60,10 @@ def accuracy_and_speed(args: argparse.Namespace) -> None:
             for T_CI, o in zip(poses, opts, strict=True)
         ]
         render_ms = (time.perf_counter() - t0) / len(frames) * 1e3
-        print(f"\nRenderer: {render_ms:.2f} ms per 640x480 frame (mean, grey; +~0.3 ms for BGR)")
+        print(
+            f"\nRenderer: {render_ms:.2f} ms per {cam.width}x{cam.height} frame (mean, grey; "
+            "+~0.3 ms for BGR)"
+        )
         table(cube, cam, T_WhC, poses, frames, det_settings, clutter, args)
 
 
@@ -108,7 +117,8 @@ def table(cube, cam, T_WhC, poses, frames, det_settings, clutter, args) -> None:
     n = len(frames)
     print(
         f"\nAccuracy sweep, {'cluttered' if clutter else 'plain grey'} background: {n} poses, "
-        f"cube 0.4-0.8 m, 640x480, fx 600 px, blur 0.5-1.0 px, noise 2-4 grey levels, "
+        f"cube 0.4-0.8 m, {cam.width}x{cam.height}, fx {cam.K[0, 0]:.0f} px, blur 0.5-1.0 px, "
+        "noise 2-4 grey levels, "
         f"gain 0.8-1.1, 45 mm markers on a 60 mm cube, seed {args.seed}"
     )
     print(
@@ -143,7 +153,7 @@ def table(cube, cam, T_WhC, poses, frames, det_settings, clutter, args) -> None:
 
 def lag(args: argparse.Namespace) -> None:
     cube = build_cube()
-    cam = CameraModel.pinhole()
+    cam = _camera(args)
     T_WhC = look_at([0.55, 0.0, 0.25], [0.0, 0.0, 0.0])
     T_CWh = invert_T(T_WhC)
     renderer = CubeRenderer(
@@ -206,7 +216,7 @@ def sequence_speed(args: argparse.Namespace) -> None:
     """Speed while tracking: a continuous motion, so the rigid fusion's fast path (the last pose
     refined over all corners) applies; per frame the fastest of --repeats passes."""
     cube = build_cube()
-    cam = CameraModel.pinhole()
+    cam = _camera(args)
     T_WhC = look_at([0.55, 0.0, 0.25], [0.0, 0.0, 0.0])
     T_CWh = invert_T(T_WhC)
     renderer = CubeRenderer(cube, cam.K, cam.width, cam.height, seed=4)
@@ -263,10 +273,24 @@ def main() -> None:
     parser.add_argument(
         "--aruco3", action="store_true", help="detector in ArUco3 mode (both sides)"
     )
+    parser.add_argument("--width", type=int, default=640, help="image width (height 3/4 of it)")
+    parser.add_argument(
+        "--part",
+        action="append",
+        choices=("accuracy", "tracking-speed", "lag", "cases"),
+        help="run only these parts (default: all; cases = bench/tracking_cases.py)",
+    )
+    parser.add_argument("--case-frames", type=int, default=200, help="frames per robustness case")
     args = parser.parse_args()
-    accuracy_and_speed(args)
-    sequence_speed(args)
-    lag(args)
+    parts = args.part or ["accuracy", "tracking-speed", "lag", "cases"]
+    if "accuracy" in parts:
+        accuracy_and_speed(args)
+    if "tracking-speed" in parts:
+        sequence_speed(args)
+    if "lag" in parts:
+        lag(args)
+    if "cases" in parts:
+        tracking_cases.main(["--frames", str(args.case_frames), "--seed", str(args.seed)])
 
 
 if __name__ == "__main__":

@@ -56,8 +56,7 @@ def test_a_half_hidden_face_gives_the_right_pose_or_a_flagged_frame(cube, render
     poses = random_view_poses(24, 11, K, 640, 480, None, (0.45, 0.8), 35.0)
     for T_CI in poses:
         alphas = {
-            f.marker_id: float(-(T_CI @ f.T_IA)[:3, 2] @ (T_CI @ f.T_IA)[:3, 3])
-            for f in cube.faces
+            f.marker_id: float(-(T_CI @ f.T_IA)[:3, 2] @ (T_CI @ f.T_IA)[:3, 3]) for f in cube.faces
         }
         hidden = max(alphas, key=alphas.__getitem__)
         q = renderer.face_quad(T_CI, hidden)
@@ -129,9 +128,7 @@ def test_a_wrong_first_pose_is_not_acquired_and_two_faces_settle_it(cube, render
     assert outcome[16:] == ["ok"] * 4, outcome
 
 
-@pytest.mark.parametrize(
-    "tone", [dict(gamma=0.5), dict(gamma=1.8), dict(exposure=1.6)], ids=str
-)
+@pytest.mark.parametrize("tone", [dict(gamma=0.5), dict(gamma=1.8), dict(exposure=1.6)], ids=str)
 def test_the_depth_does_not_follow_the_tone_curve(cube, renderer, tone):
     """A tone curve applied after the optical blur moves grey-level edges by ~0.5 px; the
     strip refinement keeps the depth within 2 mm (two faces, 0.6 m)."""

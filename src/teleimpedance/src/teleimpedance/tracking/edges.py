@@ -212,7 +212,13 @@ BISECTIONS = 7  # a crossing is located to 1/128 of a profile step
 
 @nb.njit(cache=True, nogil=True)
 def _crossing(
-    gray: np.ndarray, bx: float, by: float, nx: float, ny: float, ua: float, ub: float,
+    gray: np.ndarray,
+    bx: float,
+    by: float,
+    nx: float,
+    ny: float,
+    ua: float,
+    ub: float,
     level: float,
 ) -> float:
     """Where the bilinear image along (bx, by) + u (nx, ny) crosses ``level`` between ``ua``
@@ -259,8 +265,13 @@ def _apply(H: np.ndarray, x: float, y: float) -> tuple[float, float]:
 
 @nb.njit(
     nb.float64[:, :, ::1](
-        _IMAGE, _CORNERS, nb.types.Array(nb.uint8, 3, "A", readonly=True), nb.int64,
-        nb.float64, nb.float64, nb.uint8[::1],
+        _IMAGE,
+        _CORNERS,
+        nb.types.Array(nb.uint8, 3, "A", readonly=True),
+        nb.int64,
+        nb.float64,
+        nb.float64,
+        nb.uint8[::1],
     ),
     cache=True,
     nogil=True,
@@ -484,6 +495,32 @@ def refine_markers_by_strips(
     moved = np.hypot(*(twice - c).transpose(2, 0, 1)) > max_shift
     twice[moved] = c[moved]
     rest = done == 0
-    if rest.any():  # markers seen too edge-on (or too small) for the strips: the level fit
-        twice[rest] = _refine(gray, c[rest], 10, 0.2, float(max_shift), float(min_side))
+    if rest.any():
+        # Markers seen too edge-on (or too small) for the strips: the half-way level fit, its
+        # edges moved by the offset that the tone curve and blur give it in this image, as
+        # measured on the markers the strips did refine (both fits of the same edges).
+        level = _refine(gray, c, 10, 0.2, float(max_shift), float(min_side))
+        v = _corner_offset_directions(level)
+        if (~rest).any():
+            d = (level[~rest] - twice[~rest]).reshape(-1, 2)
+            vv = v[~rest].reshape(-1, 2)
+            offset = float(np.sum(d * vv) / max(float(np.sum(vv * vv)), 1e-9))
+        else:
+            offset = 0.0
+        twice[rest] = level[rest] - offset * v[rest]
     return twice
+
+
+def _corner_offset_directions(corners: np.ndarray) -> np.ndarray:
+    """How each corner of M quads (M, 4, 2) moves when all four sides move 1 px outwards along
+    their normals: v with v . n_prev = v . n_next = 1 (the two sides meeting at the corner)."""
+    side = np.roll(corners, -1, axis=1) - corners  # side i: corner i -> i + 1
+    length = np.linalg.norm(side, axis=2, keepdims=True)
+    n = np.stack([side[..., 1], -side[..., 0]], axis=-1) / np.maximum(length, 1e-9)
+    n_prev = np.roll(n, 1, axis=1)
+    A = np.stack([n_prev, n], axis=-2)  # (M, 4, 2, 2): rows n_prev, n_next
+    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+    det = np.where(np.abs(det) < 1e-6, 1e-6, det)
+    vx = (A[..., 1, 1] - A[..., 0, 1]) / det
+    vy = (A[..., 0, 0] - A[..., 1, 0]) / det
+    return np.stack([vx, vy], axis=-1)

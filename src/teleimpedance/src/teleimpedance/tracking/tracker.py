@@ -851,9 +851,13 @@ class CubeTracker:
         m0, k0 = moves[0]
         if m0 <= 1.0:
             if len(moves) > 1 and moves[1][0] <= 1.0 and m0 > 0.5 * moves[1][0]:
-                return None, sol.rms, (
-                    f"ambiguous: {len(hyps)} poses fit the corners and the motion gate "
-                    f"({m0:.2f} and {moves[1][0]:.2f} of the motion a hand makes in {dt:.3f} s)"
+                return (
+                    None,
+                    sol.rms,
+                    (
+                        f"ambiguous: {len(hyps)} poses fit the corners and the motion gate "
+                        f"({m0:.2f} and {moves[1][0]:.2f} of the motion a hand makes in {dt:.3f} s)"
+                    ),
                 )
             self._gated.clear()
             return hyps[k0][0], hyps[k0][1], ""
@@ -875,8 +879,10 @@ class CubeTracker:
             self._gated.clear()
             self.filter.reset()
             return T_new, sol.rms, ""
-        return None, sol.rms, (
-            f"gated: jump from the last pose ({m0:.1f}x the motion a hand makes in {dt:.3f} s)"
+        return (
+            None,
+            sol.rms,
+            (f"gated: jump from the last pose ({m0:.1f}x the motion a hand makes in {dt:.3f} s)"),
         )
 
 
