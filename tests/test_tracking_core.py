@@ -212,8 +212,9 @@ def test_occlusion_gives_no_pose_and_reacquisition_does_not_jump(cube, renderer)
 def test_a_jump_is_gated_until_it_persists(cube, renderer):
     cfg = TrackerConfig(gate_reacquire_frames=3)
     tracker = CubeTracker(cube, T_WhC, cfg)
-    A = make_T(Rotation.identity(), [0.0, 0.0, 0.0])
-    B = make_T(Rotation.from_euler("z", 90, degrees=True), [0.0, 0.1, 0.0])
+    # Two faces in view in both poses: a single face would be ambiguous at acquisition.
+    A = make_T(Rotation.from_euler("z", 45, degrees=True), [0.0, 0.0, 0.0])
+    B = make_T(Rotation.from_euler("z", 135, degrees=True), [0.0, 0.1, 0.0])
     t = 0.0
     for _ in range(5):
         assert tracker.process(renderer.render(T_CWh @ A), CAM.K, CAM.D, t).valid
@@ -405,7 +406,7 @@ def test_debug_image_shows_detections_and_axes(cube, renderer):
     from teleimpedance.tracking.tracker import draw_debug
 
     tracker = CubeTracker(cube, T_WhC, TrackerConfig())
-    gray = renderer.render(T_CWh @ np.eye(4))
+    gray = renderer.render(T_CWh @ make_T(Rotation.from_euler("z", 45, degrees=True), [0, 0, 0]))
     res = tracker.process(gray, CAM.K, CAM.D, 0.0)
     assert res.valid
     img = cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
@@ -453,9 +454,9 @@ def test_a_broken_marker_quad_is_left_out_while_tracking(cube):
 
 def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
     """While tracking two faces, the fast path (the last pose refined over all corners) is taken
-    and gives the pose of the full candidate search on the same corners. With a single face,
-    acquired in the wrong planar-ambiguity pose, the fast path gives way to the full search once
-    the other pose fits clearly better: the pose is right from the third frame on."""
+    and gives the pose of the full candidate search on the same corners. With a single face
+    near frontal (the planar ambiguity) every frame gives the right pose or is reported
+    ambiguous: never a guessed one."""
     from teleimpedance.tracking.tracker import ippe_marker_poses
 
     for yaw, faces in ((45.0, 2), (0.0, 1)):
@@ -477,6 +478,9 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
             )
             T_WhI = make_T(R, [0.02 * math.sin(2 * t), 0.08 * math.sin(3 * t), 0.0])
             res = tracker.process(renderer.render(T_CWh @ T_WhI), CAM.K, CAM.D, t)
+            if faces == 1 and not res.valid:
+                assert res.ambiguous and res.reason.startswith("ambiguous")
+                continue
             assert res.valid and len(res.marker_ids) == faces
             if faces == 2:
                 poses = ippe_marker_poses(res.detections, cube, CAM.K, CAM.D)
@@ -485,13 +489,11 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
                 dp, dr = pose_error(res.T_WhI, T_WhC @ full.T_CI)
                 assert dp < 5e-6 and dr < 5e-3  # 0.005 mm, 0.005 deg
                 assert res.reprojection_error == pytest.approx(full.rms, abs=1e-3)
-            elif k >= 2:
+            else:
                 dp, dr = pose_error(res.T_WhI, T_WhI)
                 assert dp < 0.002 and dr < 2.0
         if faces == 2:
             assert calls["fast"] == n - 1  # every frame after the first
-        else:  # mostly, but not on the frame that left the wrong acquired pose
-            assert n - 4 <= calls["fast"] < n - 1
 
 
 def test_kalman_covariance_step_is_the_matrix_form():
