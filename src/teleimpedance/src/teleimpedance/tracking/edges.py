@@ -489,10 +489,12 @@ def refine_markers_by_strips(
     done = np.zeros(c.shape[0], np.uint8)
     n = w.shape[2] + 2
     once = _refine_strips(gray, c, w, n, float(max_shift), float(min_side), done)
+    if not done.any():  # all too thin for the strips (far, small image): the level fit
+        return _refine(gray, c, 10, 0.2, float(max_shift), float(min_side))
     done[:] = 0
     twice = _refine_strips(gray, once, w, n, float(max_shift), float(min_side), done)
     # The shift limit holds against the detector's corners.
-    moved = np.hypot(*(twice - c).transpose(2, 0, 1)) > max_shift
+    moved = np.hypot(twice[..., 0] - c[..., 0], twice[..., 1] - c[..., 1]) > max_shift
     twice[moved] = c[moved]
     rest = done == 0
     if rest.any():
@@ -501,12 +503,9 @@ def refine_markers_by_strips(
         # measured on the markers the strips did refine (both fits of the same edges).
         level = _refine(gray, c, 10, 0.2, float(max_shift), float(min_side))
         v = _corner_offset_directions(level)
-        if (~rest).any():
-            d = (level[~rest] - twice[~rest]).reshape(-1, 2)
-            vv = v[~rest].reshape(-1, 2)
-            offset = float(np.sum(d * vv) / max(float(np.sum(vv * vv)), 1e-9))
-        else:
-            offset = 0.0
+        d = (level[~rest] - twice[~rest]).reshape(-1, 2)
+        vv = v[~rest].reshape(-1, 2)
+        offset = float(np.sum(d * vv) / max(float(np.sum(vv * vv)), 1e-9))
         twice[rest] = level[rest] - offset * v[rest]
     return twice
 
