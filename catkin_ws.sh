@@ -1,14 +1,5 @@
 #!/usr/bin/env bash
-# The workspace's one entry point.
-#
-#   ./catkin_ws.sh setup        install what a fresh Debian (bookworm or trixie) lacks: Debian's ROS 1
-#                               packages (as root), the venv at .venv and the pinned PyPI packages
-#   ./catkin_ws.sh build        catkin_make with the venv's python
-#   ./catkin_ws.sh test [ARGS]  setup + build when needed, ruff, the whole pytest suite (ARGS go to pytest)
-#   ./catkin_ws.sh demo [ARGS]  the scripted, headless end-to-end demonstration (see docs/)
-#   ./catkin_ws.sh launch NAME [ARGS]   roslaunch launch/NAME.launch with the workspace sourced
-#   ./catkin_ws.sh shell        an interactive shell with the workspace sourced
-#   ./catkin_ws.sh run CMD...   run one command with the workspace sourced
+# The workspace's one entry point: ./catkin_ws.sh --help for the commands.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -25,7 +16,13 @@ APT_PACKAGES=(
   python3-visualization-msgs python3-diagnostic-msgs python3-rosgraph-msgs
   python3-tf2-ros python3-tf2-msgs ros-robot-state-publisher rviz ros-camera-calibration
   python3-venv python3-dev python3-setuptools cmake make g++ xvfb
+  # trixie's catkin only recommends these (setup installs --no-install-recommends): ros-environment
+  # sets ROS_PACKAGE_PATH in devel/setup.bash, paramiko runs roslaunch's remote machines.
+  ros-environment python3-paramiko
 )
+# Installed where the release has them: trixie's rviz (Qt 6) loads its SVG icons through this
+# plugin, which is only a recommend there (bookworm's rviz depends on libqt5svg5 directly).
+OPTIONAL_APT_PACKAGES=(qt6-svg-plugins)
 
 log() { printf '[catkin_ws] %s\n' "$*" >&2; }
 
@@ -36,12 +33,25 @@ as_root() {
   fi
 }
 
+apt_installed() {
+  dpkg-query -W -f='${Status}\n' "$1" 2>/dev/null | grep -q '^install ok installed$'
+}
+
 missing_apt_packages() {
   local pkg
   for pkg in "${APT_PACKAGES[@]}"; do
-    dpkg-query -W -f='${Status}\n' "$pkg" 2>/dev/null | grep -q '^install ok installed$' \
-      || printf '%s\n' "$pkg"
+    apt_installed "$pkg" || printf '%s\n' "$pkg"
   done
+}
+
+missing_optional_apt_packages() {
+  # Only those this release offers (apt-cache show fails for a name it does not know).
+  local pkg
+  for pkg in "${OPTIONAL_APT_PACKAGES[@]}"; do
+    apt_installed "$pkg" && continue
+    apt-cache show "$pkg" >/dev/null 2>&1 && printf '%s\n' "$pkg"
+  done
+  return 0
 }
 
 requirements_stamp() {
@@ -51,10 +61,12 @@ requirements_stamp() {
 
 cmd_setup() {
   local missing
-  missing="$(missing_apt_packages)"
+  missing="$(missing_apt_packages; missing_optional_apt_packages)"
   if [ -n "$missing" ]; then
-    log "installing Debian packages: $(echo "$missing" | tr '\n' ' ')"
     as_root env DEBIAN_FRONTEND=noninteractive apt-get update -q
+    # After the update: a fresh machine's package lists only now know the optional packages.
+    missing="$(missing_apt_packages; missing_optional_apt_packages)"
+    log "installing Debian packages: $(echo "$missing" | tr '\n' ' ')"
     # shellcheck disable=SC2086
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $missing
   fi
@@ -98,7 +110,10 @@ cmd_build() {
     set +u
     # shellcheck disable=SC1091
     [ -f /opt/ros/noetic/setup.bash ] && source /opt/ros/noetic/setup.bash
-    catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=OFF \
+    # PYTHON_EXECUTABLE for bookworm's catkin; trixie's finds Python with CMake's FindPython,
+    # which reads Python_EXECUTABLE (without it the node wrappers get /usr/bin/python3: no cv2).
+    catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DPython_EXECUTABLE="$VENV/bin/python" \
+      -DPython3_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=OFF \
       -DCMAKE_BUILD_TYPE=Release >"$ROOT/build.log" 2>&1 || { tail -40 "$ROOT/build.log" >&2; exit 1; }
   )
   # Compile the tracker's numba kernels into their on-disk cache now, not at a node's first frame.
@@ -170,6 +185,25 @@ cmd_run() {
   exec "$@"
 }
 
+usage() {
+  cat <<'EOF'
+usage: ./catkin_ws.sh COMMAND [ARGS...]
+
+  setup              install what a fresh Debian 12 (bookworm) or 13 (trixie) lacks: Debian's
+                     ROS 1 packages (as root, apt-get), the venv .venv, the pinned PyPI packages
+  build              setup, then catkin_make with the venv's python
+  test [ARGS]        setup + build when needed, ruff, the whole pytest suite (ARGS go to pytest)
+  demo [ARGS]        the scripted, headless end-to-end demonstration (demo --help: its options)
+  launch NAME [ARGS] roslaunch launch/NAME.launch (sim, real) with the workspace sourced;
+                     launch NAME --ros-args lists its arguments
+  check              check the built workspace: the node wrappers run the venv's python, the
+                     workspace is on ROS_PACKAGE_PATH, rviz can load its SVG icons
+  shell              an interactive shell with the workspace sourced
+  run CMD [ARGS]     run one command with the workspace sourced
+  -h, --help         this text
+EOF
+}
+
 main() {
   local cmd="${1:-}"
   [ $# -gt 0 ] && shift
@@ -179,9 +213,12 @@ main() {
     test) cmd_test "$@" ;;
     demo) cmd_demo "$@" ;;
     launch) cmd_launch "$@" ;;
+    check) cmd_check ;;
     shell) cmd_shell ;;
     run) cmd_run "$@" ;;
-    *) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; [ -z "$cmd" ] || exit 2 ;;
+    -h|--help|help) usage ;;
+    "") usage >&2; exit 2 ;;
+    *) log "unknown command '$cmd' (./catkin_ws.sh --help lists the commands)"; exit 2 ;;
   esac
 }
 
