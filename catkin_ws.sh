@@ -185,6 +185,41 @@ cmd_run() {
   exec "$@"
 }
 
+cmd_check() {
+  # The three things a fresh trixie machine got wrong (docs/install.md); one line each.
+  local failed=0 f interp rpp found qt plugin
+  [ -d "$ROOT/devel/lib/teleimpedance" ] || { log "not built yet: ./catkin_ws.sh build"; exit 1; }
+  for f in "$ROOT"/devel/lib/teleimpedance/*; do
+    interp="$(head -n1 "$f" | sed 's/^#! *//; s/ .*//')"
+    if [ "$interp" != "$VENV/bin/python" ]; then
+      log "FAIL node wrapper $(basename "$f") runs $interp, not $VENV/bin/python (catkin ignored Python_EXECUTABLE)"
+      failed=1
+    fi
+  done
+  [ "$failed" -eq 0 ] && log "ok   node wrappers in devel/lib/teleimpedance run $VENV/bin/python"
+  rpp="$(env -i HOME="${HOME:-/root}" PATH=/usr/bin:/bin bash -c \
+    'set +u; source "$1/devel/setup.bash" >/dev/null 2>&1; printf %s "$ROS_PACKAGE_PATH"' _ "$ROOT")"
+  found="$(env -i HOME="${HOME:-/root}" PATH=/usr/bin:/bin bash -c \
+    'set +u; source "$1/devel/setup.bash" >/dev/null 2>&1; rospack find teleimpedance 2>/dev/null' _ "$ROOT")"
+  if [ "$found" = "$ROOT/src/teleimpedance" ]; then
+    log "ok   ROS_PACKAGE_PATH=$rpp finds teleimpedance"
+  else
+    log "FAIL ROS_PACKAGE_PATH='$rpp' does not find $ROOT/src/teleimpedance (is ros-environment installed?)"
+    failed=1
+  fi
+  if command -v rviz >/dev/null 2>&1; then
+    qt="$(ldd "$(command -v rviz)" 2>/dev/null | grep -o 'libQt[56]Core' | head -n1 | tr -dc 56)"
+    plugin="$(ls /usr/lib/*/qt"${qt:-5}"/plugins/imageformats/libqsvg.so 2>/dev/null | head -n1)"
+    if [ -n "$qt" ] && [ -n "$plugin" ]; then
+      log "ok   rviz (Qt $qt) has the SVG image plugin $plugin"
+    else
+      log "FAIL rviz (Qt ${qt:-?}) has no SVG image plugin: its icons will not load (qt6-svg-plugins / libqt5svg5)"
+      failed=1
+    fi
+  fi
+  return "$failed"
+}
+
 usage() {
   cat <<'EOF'
 usage: ./catkin_ws.sh COMMAND [ARGS...]
