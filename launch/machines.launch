@@ -4,10 +4,10 @@
        machine="operator" or machine="robot". An address that is this host runs locally.
        Each remote machine needs this workspace built at <workspace>, and ssh access for <user>. -->
   <arg name="operator_address" default="localhost" doc="host name or IP of the operator-side machine"/>
-  <arg name="operator_user" default="$(optenv USER)" doc="ssh user on the operator-side machine"/>
+  <arg name="operator_user" default="$(optenv USER root)" doc="ssh user on the operator-side machine"/>
   <arg name="operator_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the operator-side machine"/>
   <arg name="robot_address" default="localhost" doc="host name or IP of the robot-side machine (the one with the FCI connection)"/>
-  <arg name="robot_user" default="$(optenv USER)" doc="ssh user on the robot-side machine"/>
+  <arg name="robot_user" default="$(optenv USER root)" doc="ssh user on the robot-side machine"/>
   <arg name="robot_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the robot-side machine"/>
   <arg name="timeout" default="20.0" doc="seconds to wait for a remote roslaunch to come up"/>
 

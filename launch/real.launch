@@ -6,7 +6,7 @@
        Operator side / robot side on two machines: operator_address:=..., robot_address:=... -->
   <arg name="camera" default="webcam" doc="webcam (a USB camera via cv2) or topic (an existing ROS camera driver, see image_topic)"/>
   <arg name="device" default="0" doc="camera:=webcam: video device index or path"/>
-  <arg name="calibration_file" default="" doc="camera:=webcam: ROS camera calibration YAML from camera_calibration (empty: nominal pinhole)"/>
+  <arg name="calibration_file" default="$(dirname)/../camera.yaml" doc="camera:=webcam: ROS camera calibration YAML, written by camera_calibration's COMMIT (until it exists: a nominal pinhole, with a warning)"/>
   <arg name="image_topic" default="camera/image_raw" doc="camera:=topic: the driver's image topic"/>
   <arg name="camera_info_topic" default="camera/camera_info" doc="camera:=topic: the driver's camera_info topic"/>
   <arg name="interface" default="device" doc="device (the real Core2) or virtual (the emulator, for a dry run)"/>
@@ -15,13 +15,13 @@
   <arg name="allowed_addresses" default="[]" doc="YAML list of the Core2's addresses allowed to connect to the bridge, e.g. [192.168.1.42] ([]: any device on the network)"/>
   <arg name="serial_port" default="/dev/ttyUSB0" doc="transport:=serial: the Core2's serial device"/>
   <arg name="record" default="true" doc="record one bag per demonstration (teleop on ... off)"/>
-  <arg name="output_dir" default="" doc="directory for the bags (empty: demos/ of the workspace)"/>
+  <arg name="output_dir" default="$(dirname)/../demos" doc="directory for the bags (default: demos/ of the workspace)"/>
   <arg name="gui" default="true" doc="start feedback_gui (the operator's screen on feedback/image)"/>
   <arg name="rviz" default="false" doc="start rviz with rviz/teleimpedance.rviz"/>
   <arg name="markers" default="$(arg rviz)" doc="publish the inspection markers (scene, poses, wrench, stiffness ellipsoid) on visualization/markers; default: with rviz"/>
   <arg name="static_image_topic" default="/static_camera/color/image_raw" doc="the static camera's image topic (e.g. a RealSense driver), shown on the screen as robot/static_camera/image_raw"/>
   <arg name="wrist_image_topic" default="/wrist_camera/color/image_raw" doc="the wrist camera's image topic, shown as robot/wrist_camera/image_raw"/>
-  <arg name="teleop_overlay" default="$(find teleimpedance)/config/teleop_real.yaml" doc="teleop overlay for the real robot (stiffness ranges of franka's controller, speed, workspace)"/>
+  <arg name="teleop_overlay" default="$(find teleimpedance)/config/teleop_real.yaml" doc="YAML loaded over config/teleop.yaml, its keys win (default teleop_real.yaml: franka's stiffness ranges, slower motion, a tighter workspace, WiFi timeouts; FSR calibration stays in teleop.yaml); none: teleop.yaml alone. Teleop, the screen and franka_adapter all read the result"/>
   <arg name="start_franka" default="false" doc="also start franka_ros' cartesian_impedance_example_controller.launch (needs franka_ros installed)"/>
   <arg name="robot_ip" default="172.16.0.2" doc="start_franka:=true: the Panda's FCI address"/>
   <arg name="operator_address" default="localhost" doc="operator-side machine (camera, tracker, bridge, teleop); see machines.launch"/>
@@ -60,6 +60,8 @@
   <node pkg="teleimpedance" type="franka_adapter" name="franka_adapter" output="screen"
         required="true" machine="robot">
     <rosparam command="load" file="$(find teleimpedance)/config/franka_adapter.yaml" subst_value="true"/>
+    <rosparam command="load" file="$(find teleimpedance)/config/teleop.yaml" ns="teleop"/>
+    <rosparam if="$(eval teleop_overlay not in ('', 'none'))" command="load" file="$(arg teleop_overlay)" ns="teleop"/>
   </node>
 
   <include if="$(arg start_franka)"
@@ -75,7 +77,7 @@
     <include file="$(find teleimpedance)/launch/feedback_gui.launch">
       <arg name="static_image_topic" value="$(arg static_image_topic)"/>
       <arg name="wrist_image_topic" value="$(arg wrist_image_topic)"/>
-      <arg name="teleop_config" value="$(arg teleop_overlay)"/>
+      <arg name="teleop_overlay" value="$(arg teleop_overlay)"/>
     </include>
   </group>
 

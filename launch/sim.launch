@@ -14,16 +14,16 @@
   <arg name="seed" default="-1" doc="seed of the peg/hole start poses and of the scripted operator's variations; -1 = nominal"/>
   <arg name="real_time" default="true" doc="pace the simulation to the wall clock"/>
   <arg name="cameras" default="true" doc="render the simulated static and wrist cameras"/>
-  <arg name="output_dir" default="" doc="directory for the demonstration bags (empty: the recorder's default, demos/ of the workspace)"/>
+  <arg name="output_dir" default="$(dirname)/../demos" doc="directory for the demonstration bags (default: demos/ of the workspace)"/>
   <arg name="m5_port" default="11411" doc="TCP port of the m5_bridge (the virtual or real device connects to it)"/>
   <arg name="m5_bind" default="$(eval '127.0.0.1' if arg('interface') == 'virtual' else '')" doc="listen address of the m5_bridge (default: 127.0.0.1, this machine only, for the virtual device; all interfaces for interface:=device)"/>
   <arg name="interactive" default="false" doc="operator:=human with interface:=virtual: virtual_m5 reads keys from the terminal"/>
   <arg name="device" default="0" doc="camera:=webcam: video device index or path"/>
-  <arg name="calibration_file" default="" doc="camera:=webcam: ROS camera calibration YAML (empty: nominal pinhole)"/>
+  <arg name="calibration_file" default="$(dirname)/../camera.yaml" doc="camera:=webcam: ROS camera calibration YAML, written by camera_calibration's COMMIT (until it exists: a nominal pinhole, with a warning)"/>
   <arg name="image_topic" default="camera/image_raw" doc="camera:=topic: the driver's image topic"/>
   <arg name="camera_info_topic" default="camera/camera_info" doc="camera:=topic: the driver's camera_info topic"/>
-  <arg name="teleop_overlay" default="" doc="optional YAML overriding some teleop keys (empty: none)"/>
-  <arg name="operator_overlay" default="" doc="optional YAML overriding some scripted_operator keys (empty: none)"/>
+  <arg name="teleop_overlay" default="none" doc="optional YAML overriding some teleop keys, also read by the screen and the scripted operator (none: no overlay)"/>
+  <arg name="operator_overlay" default="none" doc="optional YAML overriding some scripted_operator keys (none: no overlay)"/>
   <arg name="exit_when_done" default="false" doc="operator:=scripted: stop the whole launch when the script has finished"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -33,6 +33,7 @@
     <arg name="seed" value="$(arg seed)"/>
     <arg name="cameras" value="$(arg cameras)"/>
     <arg name="use_sim_time" value="true"/>
+    <arg name="teleop_overlay" value="$(arg teleop_overlay)"/>
   </include>
 
   <include file="$(find teleimpedance)/launch/tracker.launch">
@@ -59,15 +60,17 @@
     <arg name="operator" value="$(eval 'scripted_operator' if arg('operator') == 'scripted' else optenv('USER', 'operator'))"/>
   </include>
 
-  <include if="$(arg gui)" file="$(find teleimpedance)/launch/feedback_gui.launch"/>
+  <include if="$(arg gui)" file="$(find teleimpedance)/launch/feedback_gui.launch">
+    <arg name="teleop_overlay" value="$(arg teleop_overlay)"/>
+  </include>
 
   <node if="$(eval operator == 'scripted')" pkg="teleimpedance" type="scripted_operator"
         name="scripted_operator" output="screen" required="$(arg exit_when_done)"
         respawn="$(eval not exit_when_done)" respawn_delay="1">
     <rosparam command="load" file="$(find teleimpedance)/config/scripted_operator.yaml" subst_value="true"/>
     <rosparam command="load" file="$(find teleimpedance)/config/teleop.yaml" ns="teleop"/>
-    <rosparam if="$(eval teleop_overlay != '')" command="load" file="$(arg teleop_overlay)" ns="teleop"/>
-    <rosparam if="$(eval operator_overlay != '')" command="load" file="$(arg operator_overlay)" subst_value="true"/>
+    <rosparam if="$(eval teleop_overlay not in ('', 'none'))" command="load" file="$(arg teleop_overlay)" ns="teleop"/>
+    <rosparam if="$(eval operator_overlay not in ('', 'none'))" command="load" file="$(arg operator_overlay)" subst_value="true"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="exit_when_done" value="$(arg exit_when_done)"/>
   </node>

@@ -1,31 +1,25 @@
-"""Python package setup.
+"""Python package setup, for two callers.
 
-Under catkin (``catkin_python_setup``) the metadata comes from package.xml. Without ROS the same
-file installs the ROS-free parts with pip (``pip install src/teleimpedance``), e.g. the dataset
-export on a machine that only has rosbags and numpy.
+catkin (``catkin_python_setup`` in CMakeLists.txt) runs this file through ``runpy`` with a mock
+``setup()`` that only reads the version and the package layout (from package.xml, via catkin_pkg).
+pip builds from pyproject.toml (all metadata, dependencies, extras, console scripts) and runs
+this file as ``__main__`` for the package layout only: the code under ``src/`` and the node YAML
+files of ``config/`` as the package data ``teleimpedance/config/*.yaml``, where
+:func:`teleimpedance.config_files.config_file` finds them when there is no source tree.
 """
 
 from setuptools import find_packages, setup
 
-ENTRY_POINTS = {
-    "console_scripts": [
-        "teleimpedance-export = teleimpedance.export.cli:main",
-        "teleimpedance-plot = teleimpedance.export.plot:main",
-        "teleimpedance-replay = teleimpedance.export.replay:main",
-        "teleimpedance-check-impedance = teleimpedance.analysis.impedance_check:main",
-    ]
-}
+PACKAGES = find_packages("src")
+PACKAGE_DIR = {"": "src"}
 
-try:
+if __name__ == "__main__":  # pip / setuptools (PEP 517)
+    setup(
+        packages=[*PACKAGES, "teleimpedance.config"],
+        package_dir={**PACKAGE_DIR, "teleimpedance.config": "config"},
+        package_data={"teleimpedance.config": ["*.yaml"]},
+    )
+else:  # catkin's interrogation of setup.py
     from catkin_pkg.python_setup import generate_distutils_setup
 
-    kwargs = generate_distutils_setup(packages=find_packages("src"), package_dir={"": "src"})
-except ImportError:  # no ROS: plain setuptools
-    kwargs = {
-        "name": "teleimpedance",
-        "version": "0.1.0",
-        "packages": find_packages("src"),
-        "package_dir": {"": "src"},
-    }
-
-setup(entry_points=ENTRY_POINTS, **kwargs)
+    setup(**generate_distutils_setup(packages=PACKAGES, package_dir=PACKAGE_DIR))

@@ -1,19 +1,12 @@
-# Overlay of teleop.yaml for the real Panda (launch/real.launch): the stiffness ranges of franka's
-# cartesian_impedance_example_controller (0..400 N/m, 0..30 Nm/rad), slower motion, a real webcam
-# and the M5 over WiFi (longer timeouts than the emulator needs).
+# Overlay of teleop.yaml for the real Panda (launch/real.launch's teleop_overlay, its default):
+# only the keys that differ for the robot. The FSR calibration (rest, full, deadband, gamma) stays
+# in teleop.yaml, so calibrating there is not overridden here. Teleop, feedback_gui and
+# franka_adapter all read teleop.yaml + this file; teleop_overlay:=none uses teleop.yaml alone.
 fsr_translational:
-  rest: 200.0                  # [counts] calibrate on the device: reading untouched
-  full: 3800.0                 # [counts] reading at a full press
-  deadband: 0.03               # [1]
-  gamma: 1.0                   # [1]
-  k_min: 100.0                 # [N/m]
+  k_min: 100.0                 # [N/m] franka's cartesian_impedance_example_controller: 0..400
   k_max: 400.0                 # [N/m]
 fsr_rotational:
-  rest: 200.0                  # [counts]
-  full: 3800.0                 # [counts]
-  deadband: 0.03               # [1]
-  gamma: 1.0                   # [1]
-  k_min: 5.0                   # [Nm/rad]
+  k_min: 5.0                   # [Nm/rad] the controller: 0..30
   k_max: 30.0                  # [Nm/rad]
 stiffness_rate_translational: 1000.0  # [N/m/s]
 stiffness_rate_rotational: 50.0       # [Nm/rad/s]

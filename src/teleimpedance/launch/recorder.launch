@@ -1,7 +1,7 @@
 <launch>
   <!-- demo_recorder: one bag per demonstration, started/stopped by interface/state.teleop_enabled. -->
   <arg name="config" default="$(find teleimpedance)/config/demo_recorder.yaml" doc="YAML with the demo_recorder parameters"/>
-  <arg name="output_dir" default="" doc="directory for the demonstration bags (empty: $TELEIMPEDANCE_ROOT/demos, else the node's cwd/demos)"/>
+  <arg name="output_dir" default="$(optenv TELEIMPEDANCE_ROOT .)/demos" doc="directory for the demonstration bags (a relative path is the node's cwd, ROS_HOME)"/>
   <arg name="operator" default="$(optenv USER operator)" doc="operator name written into each bag's metadata"/>
   <arg name="task" default="peg_in_hole" doc="task name written into each bag's metadata"/>
   <arg name="compression" default="none" doc="bag chunk compression: none, lz4 or bz2"/>

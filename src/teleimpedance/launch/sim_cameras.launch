@@ -4,12 +4,12 @@
        rendering. Publishes robot/{static,wrist}_camera/{image_raw,depth,camera_info} and their TF. -->
   <arg name="config" default="$(find teleimpedance)/config/sim_cameras.yaml"
        doc="YAML with the sim_cameras parameters (renderer, resolution, rate, camera mounts)"/>
-  <arg name="scene_config" default=""
-       doc="sim_robot YAML whose 'scene' section the mirror loads; empty = the package's config/sim_robot.yaml"/>
-  <arg name="renderer" default="" doc="override: tiny (TinyRenderer) or egl (EGL plugin); empty = from config"/>
-  <arg name="width" default="" doc="override: image width of both cameras [px]; empty = from config"/>
-  <arg name="height" default="" doc="override: image height of both cameras [px]; empty = from config"/>
-  <arg name="rate_hz" default="" doc="override: frame rate of both cameras [Hz of sim time]; empty = from config"/>
+  <arg name="scene_config" default="sim_robot"
+       doc="sim_robot YAML whose 'scene' section the mirror loads; sim_robot: the running sim_robot's scene parameter (else the package's config/sim_robot.yaml)"/>
+  <arg name="renderer" default="config" doc="override: tiny (TinyRenderer) or egl (EGL plugin); config: from the config file"/>
+  <arg name="width" default="config" doc="override: image width of both cameras [px]; config: from the config file"/>
+  <arg name="height" default="config" doc="override: image height of both cameras [px]; config: from the config file"/>
+  <arg name="rate_hz" default="config" doc="override: frame rate of both cameras [Hz of sim time]; config: from the config file"/>
   <arg name="enabled" default="true" doc="start the camera renderer at all"/>
   <arg name="split" default="true"
        doc="true: one renderer process per camera (uses two cores when free); false: one process, cameras in turn"/>
@@ -21,11 +21,11 @@
            use_sim_time) away from it, which also spares sim_robot sending /clock to it. -->
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>
-      <param name="scene_config" value="$(arg scene_config)"/>
-      <param if="$(eval arg('renderer') != '')" name="renderer" value="$(arg renderer)"/>
-      <param if="$(eval arg('width') != '')" name="width" type="int" value="$(arg width)"/>
-      <param if="$(eval arg('height') != '')" name="height" type="int" value="$(arg height)"/>
-      <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
+      <param name="scene_config" value="$(eval '' if arg('scene_config') in ('', 'sim_robot') else arg('scene_config'))"/>
+      <param if="$(eval arg('renderer') not in ('', 'config'))" name="renderer" value="$(arg renderer)"/>
+      <param if="$(eval arg('width') not in ('', 'config'))" name="width" type="int" value="$(arg width)"/>
+      <param if="$(eval arg('height') not in ('', 'config'))" name="height" type="int" value="$(arg height)"/>
+      <param if="$(eval arg('rate_hz') not in ('', 'config'))" name="rate_hz" type="double" value="$(arg rate_hz)"/>
     </node>
     <group if="$(arg split)">
       <node name="sim_cameras_static" pkg="teleimpedance" type="sim_cameras" output="screen" respawn="true" respawn_delay="1">
@@ -34,11 +34,11 @@
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>
         <rosparam param="cameras">[static_camera]</rosparam>
-        <param name="scene_config" value="$(arg scene_config)"/>
-        <param if="$(eval arg('renderer') != '')" name="renderer" value="$(arg renderer)"/>
-        <param if="$(eval arg('width') != '')" name="width" type="int" value="$(arg width)"/>
-        <param if="$(eval arg('height') != '')" name="height" type="int" value="$(arg height)"/>
-        <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
+        <param name="scene_config" value="$(eval '' if arg('scene_config') in ('', 'sim_robot') else arg('scene_config'))"/>
+        <param if="$(eval arg('renderer') not in ('', 'config'))" name="renderer" value="$(arg renderer)"/>
+        <param if="$(eval arg('width') not in ('', 'config'))" name="width" type="int" value="$(arg width)"/>
+        <param if="$(eval arg('height') not in ('', 'config'))" name="height" type="int" value="$(arg height)"/>
+        <param if="$(eval arg('rate_hz') not in ('', 'config'))" name="rate_hz" type="double" value="$(arg rate_hz)"/>
       </node>
       <node name="sim_cameras_wrist" pkg="teleimpedance" type="sim_cameras" output="screen" respawn="true" respawn_delay="1">
         <!-- The node runs on message stamps only: keep rospy's /clock subscription (under
@@ -46,11 +46,11 @@
       <remap from="/clock" to="sim_cameras_clock_unused"/>
       <rosparam command="load" file="$(arg config)" subst_value="true"/>
         <rosparam param="cameras">[wrist_camera]</rosparam>
-        <param name="scene_config" value="$(arg scene_config)"/>
-        <param if="$(eval arg('renderer') != '')" name="renderer" value="$(arg renderer)"/>
-        <param if="$(eval arg('width') != '')" name="width" type="int" value="$(arg width)"/>
-        <param if="$(eval arg('height') != '')" name="height" type="int" value="$(arg height)"/>
-        <param if="$(eval arg('rate_hz') != '')" name="rate_hz" type="double" value="$(arg rate_hz)"/>
+        <param name="scene_config" value="$(eval '' if arg('scene_config') in ('', 'sim_robot') else arg('scene_config'))"/>
+        <param if="$(eval arg('renderer') not in ('', 'config'))" name="renderer" value="$(arg renderer)"/>
+        <param if="$(eval arg('width') not in ('', 'config'))" name="width" type="int" value="$(arg width)"/>
+        <param if="$(eval arg('height') not in ('', 'config'))" name="height" type="int" value="$(arg height)"/>
+        <param if="$(eval arg('rate_hz') not in ('', 'config'))" name="rate_hz" type="double" value="$(arg rate_hz)"/>
       </node>
     </group>
   </group>

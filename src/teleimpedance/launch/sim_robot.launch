@@ -8,6 +8,8 @@
   <arg name="config" default="$(find teleimpedance)/config/sim_robot.yaml"
        doc="YAML with the sim_robot parameters (scene, controller, gripper, safety)"/>
   <arg name="use_sim_time" default="true" doc="set /use_sim_time (sim_robot publishes /clock)"/>
+  <arg name="teleop_config" default="$(find teleimpedance)/config/teleop.yaml" doc="the teleop's YAML: sim_robot warns when its stiffness ranges go above controller/max_stiffness"/>
+  <arg name="teleop_overlay" default="none" doc="the teleop's overlay YAML (none: no overlay)"/>
 
   <param name="/use_sim_time" value="$(arg use_sim_time)"/>
   <!-- Also set by the node at start-up; here so robot_state_publisher finds it at once. -->
@@ -17,6 +19,8 @@
     <rosparam command="load" file="$(arg config)" subst_value="true"/>
     <param name="real_time" value="$(arg real_time)"/>
     <param name="seed" value="$(arg seed)"/>
+    <rosparam command="load" file="$(arg teleop_config)" ns="teleop"/>
+    <rosparam if="$(eval teleop_overlay not in ('', 'none'))" command="load" file="$(arg teleop_overlay)" ns="teleop"/>
   </node>
 
   <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"

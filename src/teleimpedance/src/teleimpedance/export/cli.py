@@ -34,6 +34,7 @@ from teleimpedance.export.writers import (
     write_index,
     write_npz,
 )
+from teleimpedance.extras import MissingExtraError, require_extra
 
 LOG = logging.getLogger("teleimpedance.export")
 ENV_ARGS = {
@@ -220,6 +221,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             "error: --jobs >= 1, --rate > 0, --image-downscale >= 1 and 0 <= --valid-fraction < 1",
             file=sys.stderr,
         )
+        return 2
+    try:  # before any work: one line naming the extra when a module is absent
+        require_extra(
+            "export", "teleimpedance-export",
+            ["rosbags", "tqdm", *(["h5py"] if args.format == "hdf5" else [])],
+        )  # fmt: skip
+    except MissingExtraError as err:
+        print(f"error: {err}", file=sys.stderr)
         return 2
     bags = find_bags(args.inputs)
     if not bags:

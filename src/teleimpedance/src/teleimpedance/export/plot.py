@@ -10,11 +10,13 @@ Usage::
     teleimpedance-plot DEMO.npz [-o fig.png]
     teleimpedance-plot dataset.hdf5 --demo demo_0 [-o fig.png]
     teleimpedance-plot demo.bag [-o fig.png]        (converted on the fly, without images)
+    teleimpedance-plot DATASET_DIR [--demo NAME] [-o OUT_DIR]   (one PNG per demonstration)
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,6 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from teleimpedance.analysis.impedance_check import draw_on_axes as draw_impedance_requirements
 from teleimpedance.export.core import ConvertError, convert
+from teleimpedance.extras import MissingExtraError, require_extra
 
 KEYS = (
     "time", "obs/ee_pos", "obs/ee_quat", "obs/wrench", "obs/peg_pose", "obs/hole_pose",
@@ -46,10 +49,15 @@ def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
         ConvertError: Unreadable file or unknown demo.
     """
     name = path.name
+    if path.is_dir():
+        raise ConvertError(f"{path} is a directory: load its demonstrations with load_demos")
+    if not path.exists():
+        raise ConvertError(f"{path}: no such file or directory")
     if name.endswith(".npz"):
         with np.load(path, allow_pickle=False) as f:
             return {k: f[k] for k in f.files if not k.startswith("obs/images")}
     if name.endswith((".hdf5", ".h5")):
+        require_extra("export", "reading an HDF5 dataset", ["h5py"])
         import h5py
 
         with h5py.File(path, "r") as f:
@@ -70,7 +78,51 @@ def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
             for key in g.get("task", {}):
                 out["task/" + key] = g["task"][key][()]
             return out
+    require_extra("export", "reading a bag", ["rosbags"])
     return convert(path, images=False).arrays
+
+
+def dataset_files(path: Path) -> list[Path]:
+    """The demonstration files of a dataset directory: its ``index.json`` order (npz entries and
+    the HDF5 file they point into), else every ``*.npz``, ``*.hdf5`` and ``*.bag`` in it."""
+    index = path / "index.json"
+    if index.exists():
+        files: list[Path] = []
+        for entry in json.loads(index.read_text())["demos"]:
+            f = path / str(entry["file"]).split(":", 1)[0]
+            if f not in files:
+                files.append(f)
+        return files
+    return sorted(
+        f for pattern in ("*.npz", "*.hdf5", "*.h5", "*.bag") for f in path.glob(pattern)
+    )
+
+
+def load_demos(path: Path, demo: str | None = None) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """(name, arrays) of every demonstration in a file or a dataset directory.
+
+    Args:
+        path: a dataset directory, a demo ``.npz``, a ``.hdf5`` dataset (all its demos) or a bag.
+        demo: only this one (npz/bag file stem or HDF5 group name).
+
+    Raises:
+        ConvertError: unreadable input, or ``demo`` not in it.
+    """
+    if path.is_dir():
+        out = []
+        for f in dataset_files(path):
+            out.extend(d for d in load_demos(f) if demo is None or d[0] == demo)
+        if demo is not None and not out:
+            raise ConvertError(f"{path}: no demonstration {demo!r}")
+        return out
+    if path.name.endswith((".hdf5", ".h5")) and demo is None and path.exists():
+        require_extra("export", "reading an HDF5 dataset", ["h5py"])
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            names = sorted(f["data"].keys(), key=lambda d: int(d.split("_")[-1]))
+        return [(n, load_demo(path, n)) for n in names]
+    return [(demo or path.name.split(".")[0], load_demo(path, demo))]
 
 
 def _euler_deg(quat: np.ndarray) -> np.ndarray:
@@ -159,30 +211,56 @@ def figure(a: dict[str, np.ndarray], title: str = "") -> object:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Plot one demonstration; returns the exit code."""
+    """Plot demonstrations; returns the exit code."""
     p = argparse.ArgumentParser(prog="teleimpedance-plot", description=__doc__.split("\n\n")[0])
-    p.add_argument("input", type=Path, help="a demo .npz, a dataset .hdf5 or a bag")
-    p.add_argument("--demo", default=None, help="HDF5: the demo group (e.g. demo_0)")
-    p.add_argument("-o", "--output", type=Path, default=None, help="PNG (default: INPUT.png)")
+    p.add_argument(
+        "input", type=Path, help="a demo .npz, a dataset .hdf5, a bag or a dataset directory"
+    )
+    p.add_argument("--demo", default=None, help="only this demo (HDF5 group or npz/bag stem)")
+    p.add_argument(
+        "-o", "--output", type=Path, default=None,
+        help="PNG (default: INPUT.png); for a directory or a multi-demo HDF5: a directory "
+        "(default: next to the input), one NAME.png per demonstration",
+    )  # fmt: skip
     p.add_argument("--dpi", type=int, default=110)
     args = p.parse_args(argv)
     try:
-        arrays = load_demo(args.input, args.demo)
-    except ConvertError as err:
+        require_extra("plot", "teleimpedance-plot")
+        demos = load_demos(args.input, args.demo)
+    except (ConvertError, MissingExtraError) as err:
         print(f"error: {err}", file=sys.stderr)
-        return 1
-    except (OSError, KeyError) as err:
+        return 1 if isinstance(err, ConvertError) else 2
+    except (OSError, KeyError, ValueError) as err:
         print(f"error: {args.input}: {err}", file=sys.stderr)
         return 1
-    missing = [
-        k for k in ("time", "obs/ee_pos", "actions/pose", "actions/stiffness") if k not in arrays
-    ]
-    if missing or len(arrays["time"]) < 2:
-        print(f"error: {args.input}: too little data to plot (missing {missing})", file=sys.stderr)
+    if not demos:
+        print(f"error: no demonstrations in {args.input}", file=sys.stderr)
         return 1
-    out = args.output or args.input.with_name(args.input.name.split(".")[0] + ".png")
-    title = f"{args.input.name}{' ' + args.demo if args.demo else ''}: success = {bool(arrays.get('success', False))}"
-    fig = figure(arrays, title)
-    fig.savefig(out, dpi=args.dpi)  # type: ignore[attr-defined]
-    print(out)
-    return 0
+    several = args.input.is_dir() or len(demos) > 1
+    out_dir = None
+    if several:
+        out_dir = args.output or (args.input if args.input.is_dir() else args.input.parent)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    failed = 0
+    for name, arrays in demos:
+        missing = [
+            k for k in ("time", "obs/ee_pos", "actions/pose", "actions/stiffness") if k not in arrays
+        ]
+        if missing or len(arrays["time"]) < 2:
+            print(f"error: {args.input} {name}: too little data to plot (missing {missing})",
+                  file=sys.stderr)  # fmt: skip
+            failed += 1
+            continue
+        if out_dir is not None:
+            out = out_dir / f"{name}.png"
+        else:
+            out = args.output or args.input.with_name(args.input.name.split(".")[0] + ".png")
+        label = name if several or args.demo else args.input.name
+        title = f"{label}: success = {bool(arrays.get('success', False))}"
+        fig = figure(arrays, title)
+        fig.savefig(out, dpi=args.dpi)  # type: ignore[attr-defined]
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)  # type: ignore[arg-type]
+        print(out)
+    return 1 if failed else 0

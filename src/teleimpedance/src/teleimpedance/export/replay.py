@@ -24,7 +24,6 @@ Exit code 0 when every demonstration recorded as successful succeeds again (and,
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from teleimpedance.export.core import ConvertError
-from teleimpedance.export.plot import load_demo
+from teleimpedance.export.plot import load_demos
+from teleimpedance.extras import MissingExtraError, require_extra
 
 REQUIRED = ("time", "actions/pose", "actions/stiffness", "actions/damping")
 
@@ -65,15 +65,17 @@ class ReplayResult:
 
 
 def default_config_path() -> Path:
-    """``config/sim_robot.yaml`` of the source tree (``--config`` elsewhere)."""
-    return Path(__file__).resolve().parents[3] / "config" / "sim_robot.yaml"
+    """The package's ``config/sim_robot.yaml`` (source tree or pip package data)."""
+    from teleimpedance.config_files import config_file
+
+    return config_file("sim_robot.yaml")
 
 
 def load_sim_config(path: Path) -> dict[str, Any]:
     """The sim_robot mapping from its YAML file."""
     import yaml
 
-    with path.open() as f:
+    with path.open(encoding="utf-8") as f:
         data = yaml.safe_load(f)
     if not isinstance(data, dict):
         raise ConvertError(f"{path}: not a sim_robot YAML mapping")
@@ -165,26 +167,6 @@ def replay(
         sim.close()
 
 
-def _demos(path: Path, demo: str | None) -> list[tuple[str, dict[str, np.ndarray]]]:
-    if path.is_dir():
-        index = path / "index.json"
-        if index.exists():
-            entries = json.loads(index.read_text())["demos"]
-            files = [path / e["file"] for e in entries if str(e["file"]).endswith(".npz")]
-        else:
-            files = sorted(path.glob("*.npz"))
-        if demo:
-            files = [f for f in files if f.stem == demo]
-        return [(f.stem, load_demo(f)) for f in files]
-    if path.name.endswith((".hdf5", ".h5")) and demo is None:
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            names = sorted(f["data"].keys(), key=lambda d: int(d.split("_")[-1]))
-        return [(n, load_demo(path, n)) for n in names]
-    return [(demo or path.name.split(".")[0], load_demo(path, demo))]
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Replay demonstrations; returns the exit code."""
     p = argparse.ArgumentParser(prog="teleimpedance-replay", description=__doc__.split("\n\n")[0])
@@ -199,11 +181,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--settle", type=float, default=1.0, help="hold the last action this long [s]")
     p.add_argument("--strict", action="store_true", help="failed demos must fail again too")
     args = p.parse_args(argv)
-    config_path = args.config or default_config_path()
     try:
-        sim_config = load_sim_config(config_path)
-        demos = _demos(args.input, args.demo)
-    except (ConvertError, OSError, KeyError, ValueError) as err:
+        require_extra("replay", "teleimpedance-replay")
+        sim_config = load_sim_config(args.config or default_config_path())
+        demos = load_demos(args.input, args.demo)
+    except (ConvertError, MissingExtraError, OSError, KeyError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     if not demos:

@@ -17,6 +17,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from teleimpedance.nodes.virtual_webcam import config_path
 from teleimpedance.nodes.webcam import image_to_msg
 from teleimpedance.params import ParamError, dataclass_from_params, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.cube import CubeError, CubeModel
 from teleimpedance.tracking.extrinsics import Extrinsics, ExtrinsicsError
@@ -230,7 +231,7 @@ class ArucoTrackerNode:
 
 
 def main() -> None:
-    rospy.init_node("aruco_tracker")
+    start_node("aruco_tracker", ArucoTrackerNode.__doc__)
     try:
         ArucoTrackerNode()
     except (CubeError, ExtrinsicsError, ParamError) as exc:

@@ -29,6 +29,7 @@ from teleimpedance.recording.core import (
     start_metadata,
     stop_metadata,
 )
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
@@ -428,6 +429,6 @@ class DemoRecorderNode:
 
 def main() -> None:
     """Run the node."""
-    rospy.init_node("demo_recorder")
+    start_node("demo_recorder", DemoRecorderNode.__doc__)
     build_node("demo_recorder", DemoRecorderNode)
     rospy.spin()

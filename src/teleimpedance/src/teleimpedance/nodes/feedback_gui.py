@@ -15,8 +15,10 @@ from std_msgs.msg import String
 
 from teleimpedance.gui import Layout, ScreenInfo, compose
 from teleimpedance.params import params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
+from teleimpedance.teleop.config import stiffness_ranges
 from teleimpedance_msgs.msg import ImpedanceCommand, InterfaceState, TaskStatus, TrackingStatus
 
 DEFAULTS: dict[str, Any] = {
@@ -123,10 +125,15 @@ class FeedbackGuiNode:
             kr = [float(v) for v in p["k_rotational"]]
         except (TypeError, ValueError) as err:
             raise ValueError(f"{ns}: bad parameter: {err}") from err
-        teleop = params.get("teleop", {}) or {}
-        ft, fr = teleop.get("fsr_translational", {}), teleop.get("fsr_rotational", {})
-        self.k_t = (float(ft.get("k_min", kt[0])), float(ft.get("k_max", kt[1])))
-        self.k_r = (float(fr.get("k_min", kr[0])), float(fr.get("k_max", kr[1])))
+        # The bars show the teleop's ranges (the one source, teleop.yaml + overlay in ~teleop).
+        if isinstance(params.get("teleop"), dict):
+            self.k_t, self.k_r = stiffness_ranges(params["teleop"])
+        else:
+            self.k_t, self.k_r = (kt[0], kt[1]), (kr[0], kr[1])
+        rospy.loginfo(
+            f"feedback_gui: stiffness bars {self.k_t[0]:g}..{self.k_t[1]:g} N/m, "
+            f"{self.k_r[0]:g}..{self.k_r[1]:g} Nm/rad"
+        )
         self.lock = threading.Lock()
         self.static: np.ndarray | None = None
         self.wrist: np.ndarray | None = None
@@ -225,6 +232,6 @@ class FeedbackGuiNode:
 
 
 def main() -> None:
-    rospy.init_node("feedback_gui")
+    start_node("feedback_gui", FeedbackGuiNode.__doc__)
     build_node("feedback_gui", FeedbackGuiNode)
     rospy.spin()

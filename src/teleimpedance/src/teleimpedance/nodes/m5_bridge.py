@@ -17,6 +17,7 @@ from std_msgs.msg import Bool
 
 from teleimpedance.params import dataclass_from_params
 from teleimpedance.ros import rosserial_msgs
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial import layouts
 from teleimpedance.rosserial.contract import (
@@ -842,7 +843,7 @@ class M5Bridge:
 
 
 def main() -> None:
-    rospy.init_node("m5_bridge")
+    start_node("m5_bridge", M5Bridge.__doc__)
     try:
         config = BridgeConfig.from_params()
     except ValueError as exc:

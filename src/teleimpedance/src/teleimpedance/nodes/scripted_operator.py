@@ -11,6 +11,7 @@ from std_msgs.msg import String
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.operator import Observation, OperatorConfig, ScriptedOperator, TaskInfo
 from teleimpedance.params import dataclass_from_params, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
@@ -135,6 +136,6 @@ class ScriptedOperatorNode:
 
 
 def main() -> None:
-    rospy.init_node("scripted_operator")
+    start_node("scripted_operator", ScriptedOperatorNode.__doc__)
     build_node("scripted_operator", ScriptedOperatorNode)
     rospy.spin()

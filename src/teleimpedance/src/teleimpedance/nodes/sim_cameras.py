@@ -16,6 +16,7 @@ from geometry_msgs.msg import PoseArray, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from teleimpedance.params import ParamReader
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.sim.cameras import (
     CameraConfigError,
@@ -234,7 +235,7 @@ def _load_scene_section(path: str) -> dict[str, Any] | None:
 
 def main() -> None:
     """Start the node: read ``~`` parameters, build the mirror, render until shutdown."""
-    rospy.init_node("sim_cameras")
+    start_node("sim_cameras", SimCamerasNode.__doc__)
     params, prefix = private_params()
     try:
         read = ParamReader(CameraConfigError)

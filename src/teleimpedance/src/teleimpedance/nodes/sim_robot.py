@@ -18,10 +18,12 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
 from teleimpedance.params import params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimConfig, SimRobot
+from teleimpedance.teleop.config import range_beyond, stiffness_ranges
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
 
 NODE_DEFAULTS: dict[str, Any] = {
@@ -96,6 +98,7 @@ class SimRobotNode:
 
     def __init__(self) -> None:
         own, ns = private_params()
+        teleop = own.pop("teleop", None)  # the teleop's stiffness ranges, checked below
         params = deep_merge(scene.load_config(), own)
         own_keys = {k: params.pop(k) for k in NODE_DEFAULTS if k in params}
         try:
@@ -120,6 +123,15 @@ class SimRobotNode:
         self.objects_period = 1.0 / objects_rate
         self.frame = node["base_frame"]
         self.publish_object_tf = node["publish_object_tf"]
+        if isinstance(teleop, dict):
+            limit = config.controller.max_stiffness
+            for name, wanted, top, unit in zip(
+                ("translational", "rotational"), stiffness_ranges(teleop),
+                (float(min(limit[:3])), float(min(limit[3:]))), ("N/m", "Nm/rad"), strict=True,
+            ):  # fmt: skip
+                warning = range_beyond(name, wanted, top, unit, f"sim_robot ({ns}controller/max_stiffness)")
+                if warning:
+                    rospy.logwarn(f"sim_robot: {warning}")
         self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
         self.resets = 0
         rospy.set_param(node["robot_description_param"], scene.robot_urdf_text(config.scene))
@@ -300,5 +312,5 @@ class SimRobotNode:
 
 
 def main() -> None:
-    rospy.init_node("sim_robot")
+    start_node("sim_robot", SimRobotNode.__doc__)
     build_node("sim_robot", SimRobotNode).spin()

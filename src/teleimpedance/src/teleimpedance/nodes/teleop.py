@@ -11,6 +11,7 @@ import rospy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Bool, Float32, String
 
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
@@ -81,6 +82,11 @@ class TeleopNode:
         self.watchdog_period = 1.0 / float(node_params["watchdog_rate"])
         self.haptic_period = 1.0 / float(node_params["haptic_rate"])
         self.status_period = 1.0 / float(node_params["status_rate"])
+        t, r = config.fsr_translational, config.fsr_rotational
+        rospy.loginfo(
+            f"teleop: stiffness {t.k_min:g}..{t.k_max:g} N/m, {r.k_min:g}..{r.k_max:g} Nm/rad "
+            f"(FSR rest/full {t.rest:g}/{t.full:g} and {r.rest:g}/{r.full:g} counts)"
+        )
         self.core = TeleopCore(config)
         self.lock = threading.Lock()
         self.last_publish = 0.0
@@ -225,6 +231,6 @@ class TeleopNode:
 
 
 def main() -> None:
-    rospy.init_node("teleop")
+    start_node("teleop", TeleopNode.__doc__)
     build_node("teleop", TeleopNode)
     rospy.spin()

@@ -13,6 +13,7 @@ import rospy
 from std_msgs.msg import Float32
 
 from teleimpedance.params import dataclass_from_params
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial.virtual_m5 import VirtualM5
 from teleimpedance_msgs.msg import InterfaceState
@@ -190,14 +191,19 @@ class VirtualM5Node:
 
 
 def main() -> None:
-    argv = rospy.myargv(sys.argv)
-    rospy.init_node("virtual_m5")
+    args = start_node(
+        "virtual_m5",
+        VirtualM5Node.__doc__,
+        lambda p: p.add_argument(
+            "--interactive", action="store_true", help="read keys from the terminal (~interactive)"
+        ),
+    )
     try:
         config = VirtualM5Config.from_params()
     except ValueError as exc:
         rospy.logfatal(str(exc))
         raise SystemExit(2) from None
     node = VirtualM5Node(config)
-    if config.interactive or "--interactive" in argv[1:]:
+    if config.interactive or args.interactive:
         threading.Thread(target=node.run_keyboard, name="virtual_m5_keys", daemon=True).start()
     rospy.spin()

@@ -15,6 +15,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.webcam import camera_info_msg, image_to_msg
 from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 from teleimpedance.tracking.cube import CubeError, CubeModel
@@ -152,7 +153,7 @@ class VirtualWebcamNode:
 
 
 def main() -> None:
-    rospy.init_node("virtual_webcam")
+    start_node("virtual_webcam", VirtualWebcamNode.__doc__)
     try:
         VirtualWebcamNode()
     except (CubeError, ExtrinsicsError, CameraModelError, ParamError) as exc:

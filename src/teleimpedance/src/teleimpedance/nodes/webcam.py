@@ -15,6 +15,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from sensor_msgs.srv import SetCameraInfo, SetCameraInfoResponse
 
 from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 
@@ -190,7 +191,7 @@ class WebcamNode:
 
 
 def main() -> None:
-    rospy.init_node("webcam")
+    start_node("webcam", WebcamNode.__doc__)
     try:
         node = WebcamNode()
     except (RuntimeError, CameraModelError, ParamError) as exc:

@@ -26,6 +26,7 @@ import pybullet_data
 import yaml
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.config_files import config_file
 from teleimpedance.params import ParamError, ParamReader
 
 ARM_JOINT_NAMES = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -39,24 +40,9 @@ class SceneConfigError(ParamError):
 
 
 def default_config_path() -> Path:
-    """``config/sim_robot.yaml`` of the teleimpedance package.
-
-    The source tree's file when it exists, else the installed one found through
-    ``CMAKE_PREFIX_PATH`` (``share/teleimpedance/config``) or ``ROS_PACKAGE_PATH``.
-    """
-    source = Path(__file__).resolve().parents[3] / "config" / "sim_robot.yaml"
-    if source.is_file():
-        return source
-    candidates = [
-        Path(p) / "share" / "teleimpedance" / "config" / "sim_robot.yaml"
-        for p in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep)
-        if p
-    ] + [
-        Path(p) / "teleimpedance" / "config" / "sim_robot.yaml"
-        for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)
-        if p
-    ]
-    return next((c for c in candidates if c.is_file()), source)
+    """``config/sim_robot.yaml`` of the teleimpedance package (source tree, pip package data or
+    catkin install space: :func:`teleimpedance.config_files.config_file`)."""
+    return config_file("sim_robot.yaml")
 
 
 def load_config(path: str | Path | None = None) -> dict[str, Any]:
