@@ -157,13 +157,41 @@ def test_virtual_webcam_to_tracker_publishes_the_hand_pose_at_camera_rate(start_
 
 
 @pytest.mark.integration
-def test_webcam_reports_a_missing_device_clearly(start_node, test_node):
-    proc = start_node("webcam", name="trk_webcam_missing", params={"device": "/dev/video97"})
-    wait_for(lambda: not proc.alive(), 20.0)
-    assert proc.process.returncode != 0
-    log = proc.log_text()
-    assert "/dev/video97" in log and "does not exist" in log
-    assert "trk_webcam_missing/device" in log
+def test_webcam_reports_a_missing_device_once_and_opens_it_when_it_appears(
+    start_node, test_node, tmp_path
+):
+    """No camera: one clear line naming the device and the parameter, the node stays up (the
+    launch keeps running) and opens the device once it exists."""
+    import cv2
+    import rospy
+    from sensor_msgs.msg import Image
+
+    video = tmp_path / "late.avi"
+    ns = "/trk_webcam_missing"
+    images: list[Image] = []
+    sub = rospy.Subscriber(f"{ns}/camera/image_raw", Image, images.append)
+    proc = start_node(
+        "webcam",
+        name="trk_webcam_missing",
+        params={"device": str(video), "fps": 30.0},
+        remap={"camera/image_raw": f"{ns}/camera/image_raw"},
+    )
+    try:
+        wait_for(lambda: "does not exist" in proc.log_text(), 30.0)
+        time.sleep(5.0)  # two more attempts to open it
+        assert proc.alive()
+        log = proc.log_text()
+        assert log.count("does not exist") == 1, log
+        assert str(video) in log and "trk_webcam_missing/device" in log
+        assert "Traceback" not in log
+        writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (640, 480))
+        for i in range(200):
+            writer.write(np.full((480, 640, 3), i % 250, np.uint8))
+        writer.release()
+        wait_for(lambda: len(images) >= 3, 20.0)
+        assert "opened" in proc.log_text()
+    finally:
+        sub.unregister()
 
 
 @pytest.mark.integration

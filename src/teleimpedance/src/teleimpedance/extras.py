@@ -28,7 +28,9 @@ def missing_modules(modules: tuple[str, ...] | list[str]) -> list[str]:
     return [m for m in modules if importlib.util.find_spec(m) is None]
 
 
-def require_extra(extra: str, tool: str, modules: tuple[str, ...] | list[str] | None = None) -> None:
+def require_extra(
+    extra: str, tool: str, modules: tuple[str, ...] | list[str] | None = None
+) -> None:
     """Raise :class:`MissingExtraError` unless ``modules`` (default: the extra's) import.
 
     Args:

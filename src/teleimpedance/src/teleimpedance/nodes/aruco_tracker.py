@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import time
 from typing import Any
 
 import cv2
@@ -30,6 +31,8 @@ from teleimpedance.tracking.tracker import (
     draw_debug,
 )
 from teleimpedance_msgs.msg import TrackingStatus
+
+WAITING_REPORT_S = 10.0  # [s, wall] without images, say so this often
 
 NODE_DEFAULTS: dict[str, Any] = {
     "cube_file": "",
@@ -170,6 +173,22 @@ class ArucoTrackerNode:
             tcp_nodelay=True,
         )
         rospy.loginfo(f"aruco_tracker: fusion={self.config.fusion} filter={self.config.filter}")
+        self.last_image = time.monotonic()
+        self.images_seen = False
+        threading.Thread(target=self.report_waiting_loop, daemon=True).start()
+
+    def report_waiting_loop(self) -> None:
+        """Say, every WAITING_REPORT_S of wall time, that no image arrives (and from where)."""
+        while not rospy.is_shutdown():
+            time.sleep(1.0)
+            silent = time.monotonic() - self.last_image
+            if silent >= WAITING_REPORT_S:
+                rospy.logwarn(
+                    f"aruco_tracker: {'no' if not self.images_seen else 'no new'} image on "
+                    f"{rospy.resolve_name('camera/image_raw')} for {silent:.0f} s (is the camera "
+                    "node running and the device attached?); the robot holds"
+                )
+                self.last_image = time.monotonic()
 
     def on_info(self, msg: CameraInfo) -> None:
         K = np.array(msg.K, dtype=float).reshape(3, 3)
@@ -183,6 +202,8 @@ class ArucoTrackerNode:
             self.D = np.array(msg.D, dtype=float) if len(msg.D) else np.zeros(5)
 
     def on_image(self, msg: Image) -> None:
+        self.last_image = time.monotonic()
+        self.images_seen = True
         with self.lock:
             K, D = self.K, self.D
         if K is None:

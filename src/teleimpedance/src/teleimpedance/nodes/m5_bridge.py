@@ -35,6 +35,8 @@ from teleimpedance.rosserial.session import (
     SessionConfig,
 )
 
+NO_DEVICE_WARNING_S = 5.0  # [s] without any device connection, say so once
+
 _LOGGERS = {
     layouts.ROSDEBUG: rospy.logdebug,
     layouts.INFO: rospy.loginfo,
@@ -386,10 +388,21 @@ class M5Bridge:
 
     def _serve_tcp(self) -> None:
         assert self._server is not None
+        started = time.monotonic()
+        said_missing = False
         while not self._stop.is_set():
             try:
                 conn, addr = self._server.accept()
             except TimeoutError:
+                if not said_missing and time.monotonic() - started > NO_DEVICE_WARNING_S:
+                    said_missing = True  # once: a missing device is one clear line, not a stream
+                    if not self._extra["sessions"]:
+                        rospy.logwarn(
+                            f"m5_bridge: no M5Stack Core2 has connected to TCP port "
+                            f"{self.config.port} in {NO_DEVICE_WARNING_S:g} s: is it on, on this "
+                            "network, with this PC's address set (docs/firmware.md)? Teleop "
+                            "holds the robot until it connects"
+                        )
                 continue
             except OSError:
                 if self._stop.is_set():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,16 @@ from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
 from teleimpedance.teleop.config import ConfigError
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, InterfaceState, TrackingStatus
+
+WAITING_REPORT_S = 15.0  # [s, wall] how often a still-missing input is named again
+INPUT_STALE_S = 2.0  # [s, wall] an input silent this long counts as missing
+
+# What each input tells the operator to check when it is missing.
+INPUTS = {
+    "interface/pose": "the tracker sees no cube (camera running, cube in view?)",
+    "interface/state": "no M5 device state (device on and connected to m5_bridge?)",
+    "robot/ee_pose": "no robot state (sim_robot or franka_adapter with franka_ros?)",
+}
 
 NODE_KEYS = {
     "base_frame": "panda_link0",
@@ -116,9 +127,16 @@ class TeleopNode:
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
         rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
         self.timer = rospy.Timer(rospy.Duration(self.watchdog_period), self.on_timer)
+        self.started = time.monotonic()
+        self.last_rx: dict[str, float] = {}
+        self.last_missing: tuple[str, ...] = ()
+        self.last_waiting_report = -1e9
+        self.waiting_timer = threading.Thread(target=self.report_waiting_loop, daemon=True)
+        self.waiting_timer.start()
 
     # ---------------------------------------------------------------- callbacks
     def on_pose(self, msg: PoseStamped) -> None:
+        self.last_rx["interface/pose"] = time.monotonic()
         try:
             pose = pose_from_msg(msg.pose)
         except ValueError as err:
@@ -130,6 +148,7 @@ class TeleopNode:
             self.step(t)
 
     def on_state(self, msg: InterfaceState) -> None:
+        self.last_rx["interface/state"] = time.monotonic()
         state = InterfaceInput(
             float(msg.fsr_translational),
             float(msg.fsr_rotational),
@@ -160,6 +179,7 @@ class TeleopNode:
             self.step(t)
 
     def on_robot_pose(self, msg: PoseStamped) -> None:
+        self.last_rx["robot/ee_pose"] = time.monotonic()
         try:
             pose = pose_from_msg(msg.pose)
         except ValueError as err:
@@ -183,6 +203,31 @@ class TeleopNode:
             t = rospy.get_time()
             if t - self.last_publish >= 0.9 * self.watchdog_period or t < self.last_publish:
                 self.step(t)
+
+    def missing_inputs(self, now: float) -> tuple[str, ...]:
+        """The inputs not heard from within INPUT_STALE_S (wall time)."""
+        return tuple(
+            topic for topic in INPUTS if now - self.last_rx.get(topic, -1e9) > INPUT_STALE_S
+        )
+
+    def report_waiting_loop(self) -> None:
+        """Say what teleop waits for: when that changes, and every WAITING_REPORT_S."""
+        while not rospy.is_shutdown():
+            time.sleep(1.0)
+            now = time.monotonic()
+            if now - self.started < 5.0:  # start-up: give the other nodes a moment
+                continue
+            missing = self.missing_inputs(now)
+            due = now - self.last_waiting_report >= WAITING_REPORT_S
+            if missing and (missing != self.last_missing or due):
+                rospy.logwarn(
+                    "teleop: holding, waiting for "
+                    + "; ".join(f"{topic}: {INPUTS[topic]}" for topic in missing)
+                )
+                self.last_waiting_report = now
+            elif not missing and self.last_missing:
+                rospy.loginfo("teleop: all inputs present")
+            self.last_missing = missing
 
     # ---------------------------------------------------------------- output
     def step(self, t: float) -> None:

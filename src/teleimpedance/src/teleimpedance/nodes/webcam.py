@@ -19,6 +19,8 @@ from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 
+REOPEN_PERIOD_S = 2.0  # [s] between attempts to open an absent camera
+
 DEFAULTS: dict[str, Any] = {
     "device": "0",
     "width": 640,
@@ -104,22 +106,11 @@ class WebcamNode:
         self.frame_id = params["frame_id"]
         self.calibration_file = params["calibration_file"]
         device = params["device"]
-        source: int | str = int(device) if device.isdigit() else device
-        if isinstance(source, str) and not os.path.exists(source):
-            raise RuntimeError(
-                f"camera device {source} does not exist (parameter {rospy.resolve_name('~device')})"
-            )
-        self.capture = cv2.VideoCapture(source)
-        if not self.capture.isOpened():
-            raise RuntimeError(
-                f"cannot open camera device {device!r} (parameter "
-                f"{rospy.resolve_name('~device')}): is it plugged in and readable?"
-            )
-        if params["fourcc"]:
-            self.capture.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*params["fourcc"][:4]))
-        self.capture.set(cv2.CAP_PROP_FRAME_WIDTH, params["width"])
-        self.capture.set(cv2.CAP_PROP_FRAME_HEIGHT, params["height"])
-        self.capture.set(cv2.CAP_PROP_FPS, params["fps"])
+        self.source: int | str = int(device) if device.isdigit() else device
+        self.device_param = rospy.resolve_name("~device")
+        self.capture_settings = params
+        self.capture: Any = None
+        self.missing_said = False
         self.period = 1.0 / params["fps"]
         self.nominal_fx = params["nominal_fx"]
         self.model: CameraModel | None = None
@@ -158,16 +149,51 @@ class WebcamNode:
         rospy.loginfo(f"webcam: calibration saved to {self.calibration_file}")
         return SetCameraInfoResponse(True, f"saved to {self.calibration_file}")
 
+    def open_camera(self) -> bool:
+        """Open the device; False (said once, clearly) while it is absent or unreadable."""
+        problem = None
+        if isinstance(self.source, str) and not os.path.exists(self.source):
+            problem = f"camera device {self.source} does not exist"
+        else:
+            capture = cv2.VideoCapture(self.source)
+            if capture.isOpened():
+                params = self.capture_settings
+                if params["fourcc"]:
+                    capture.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*params["fourcc"][:4]))
+                capture.set(cv2.CAP_PROP_FRAME_WIDTH, params["width"])
+                capture.set(cv2.CAP_PROP_FRAME_HEIGHT, params["height"])
+                capture.set(cv2.CAP_PROP_FPS, params["fps"])
+                self.capture = capture
+                if self.missing_said:
+                    rospy.loginfo(f"webcam: camera device {self.source} opened")
+                self.missing_said = False
+                return True
+            capture.release()
+            problem = f"cannot open camera device {self.source!r}"
+        if not self.missing_said:
+            self.missing_said = True
+            rospy.logerr(
+                f"webcam: {problem} (parameter {self.device_param}): is it plugged in and "
+                f"readable? Retrying every {REOPEN_PERIOD_S:g} s; the tracker holds meanwhile"
+            )
+        return False
+
     def spin(self) -> None:
         failures = 0
         # A camera's read() blocks until the next frame; the rate caps a faster source (a file).
         rate = rospy.Rate(1.0 / self.period)
         while not rospy.is_shutdown():
+            if self.capture is None and not self.open_camera():
+                rospy.sleep(REOPEN_PERIOD_S)
+                continue
             ok, frame = self.capture.read()
             if not ok or frame is None:
                 failures += 1
-                if failures > 50:
-                    raise RuntimeError("webcam: the camera stopped delivering frames")
+                if failures > 50:  # unplugged: say so once, then wait for it to come back
+                    rospy.logerr("webcam: the camera stopped delivering frames; reopening it")
+                    self.close()
+                    self.missing_said = True
+                    failures = 0
                 rospy.sleep(self.period)
                 continue
             failures = 0
@@ -187,7 +213,9 @@ class WebcamNode:
             rate.sleep()
 
     def close(self) -> None:
-        self.capture.release()
+        if self.capture is not None:
+            self.capture.release()
+            self.capture = None
 
 
 def main() -> None:

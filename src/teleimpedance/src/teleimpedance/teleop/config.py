@@ -217,24 +217,30 @@ def _finite(obj: Any, prefix: str) -> None:
 StiffnessRange = tuple[float, float]
 
 
-def stiffness_ranges(teleop_params: Mapping[str, Any] | None) -> tuple[StiffnessRange, StiffnessRange]:
+def stiffness_ranges(
+    teleop_params: Mapping[str, Any] | None,
+) -> tuple[StiffnessRange, StiffnessRange]:
     """The commanded stiffness ranges, (k_min, k_max) translational [N/m] and rotational [Nm/rad].
 
     The one source of these ranges is the teleop configuration (``config/teleop.yaml`` plus the
     launch's ``teleop_overlay``), loaded into a node's ``~teleop`` namespace: the teleop's FSR map
     drives exactly this range, the operator's screen scales its bars to it, and sim_robot and
     franka_adapter check that they can follow it. Missing keys take :class:`TeleopConfig`'s
-    defaults; the mapping is validated as the teleop node validates it.
+    defaults; the FSR sections are validated as the teleop node validates them (its other keys
+    are not read here).
 
     Raises:
         ConfigError: a bad teleop parameter (the message names it, prefixed ``teleop/``).
     """
-    config = TeleopConfig.from_dict(teleop_params or {}, prefix="teleop/")
+    fsr = {k: v for k, v in (teleop_params or {}).items() if k.startswith("fsr_")}
+    config = TeleopConfig.from_dict(fsr, prefix="teleop/")
     t, r = config.fsr_translational, config.fsr_rotational
     return (t.k_min, t.k_max), (r.k_min, r.k_max)
 
 
-def range_beyond(name: str, wanted: StiffnessRange, limit_max: float, unit: str, by: str) -> str | None:
+def range_beyond(
+    name: str, wanted: StiffnessRange, limit_max: float, unit: str, by: str
+) -> str | None:
     """A warning when the commanded range goes above what ``by`` can apply, else None."""
     if wanted[1] <= limit_max:
         return None
