@@ -16,8 +16,8 @@
   <arg name="cameras" default="true" doc="render the simulated static and wrist cameras"/>
   <arg name="output_dir" default="$(dirname)/../demos" doc="directory for the demonstration bags (default: demos/ of the workspace)"/>
   <arg name="m5_port" default="11411" doc="TCP port of the m5_bridge (the virtual or real device connects to it)"/>
-  <arg name="m5_bind" default="$(eval '127.0.0.1' if arg('interface') == 'virtual' else '')" doc="listen address of the m5_bridge (default: 127.0.0.1, this machine only, for the virtual device; all interfaces for interface:=device)"/>
-  <arg name="interactive" default="false" doc="operator:=human with interface:=virtual: virtual_m5 reads keys from the terminal"/>
+  <arg name="m5_bind" default="$(eval '127.0.0.1' if arg('interface') == 'virtual' else '0.0.0.0')" doc="listen address of the m5_bridge (default: 127.0.0.1, this machine only, for the virtual device; 0.0.0.0, all interfaces, for interface:=device)"/>
+  <arg name="interactive" default="false" doc="operator:=human with interface:=virtual: virtual_m5 reads keys from this terminal (t teleop, g gripper, q/a w/s FSRs, +/- scaling; Ctrl-C stops the launch)"/>
   <arg name="device" default="0" doc="camera:=webcam: video device index or path"/>
   <arg name="calibration_file" default="$(dirname)/../camera.yaml" doc="camera:=webcam: ROS camera calibration YAML, written by camera_calibration's COMMIT (until it exists: a nominal pinhole, with a warning)"/>
   <arg name="image_topic" default="camera/image_raw" doc="camera:=topic: the driver's image topic"/>

@@ -499,8 +499,17 @@ def test_virtual_m5_interactive_keys_over_a_terminal(roscore, test_node, start_n
         wait_for(
             lambda: state.msgs[-1].teleop_enabled and state.msgs[-1].fsr_translational == 820, 5.0
         )
-        os.write(master, b"\x03")  # Ctrl-C in raw mode: the node stops itself
+        # cbreak, not raw: keys one at a time, but output processing (newline -> CR LF, so the
+        # other nodes' log lines in a roslaunch terminal do not staircase) and Ctrl-C as a
+        # signal (to roslaunch, the terminal's foreground process) stay.
+        import termios
+
+        _iflag, oflag, _cflag, lflag, *_ = termios.tcgetattr(master)
+        assert oflag & termios.OPOST and lflag & termios.ISIG and not lflag & termios.ICANON
+        os.write(master, b"\x04")  # Ctrl-D: the node stops itself
         assert proc.wait(timeout=10) == 0
+        restored = termios.tcgetattr(master)
+        assert restored[3] & termios.ICANON and restored[3] & termios.ECHO
     finally:
         if proc.poll() is None:
             proc.kill()

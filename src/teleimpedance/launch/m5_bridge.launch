@@ -9,7 +9,7 @@
   <arg name="allowed_addresses" default="[]" doc="YAML list of the device addresses allowed to connect, e.g. [192.168.1.42] ([]: any)"/>
   <arg name="serial_port" default="/dev/ttyUSB0" doc="serial device for transport:=serial"/>
   <arg name="baud" default="115200" doc="serial baud rate for transport:=serial"/>
-  <arg name="interactive" default="false" doc="virtual_m5 reads keys from the terminal (run it from a terminal)"/>
+  <arg name="interactive" default="false" doc="virtual_m5 reads keys from the terminal roslaunch runs in (cbreak mode: the other nodes' output stays readable, Ctrl-C stops the launch)"/>
   <arg name="config" default="$(find teleimpedance)/config/m5_bridge.yaml" doc="YAML with the m5_bridge parameters"/>
   <arg name="virtual_config" default="$(find teleimpedance)/config/virtual_m5.yaml" doc="YAML with the virtual_m5 parameters"/>
   <arg name="machine" default="local" doc="machine tag to run the bridge on (local: this host; operator, robot: see launch/machines.launch)"/>

@@ -94,9 +94,13 @@ def write_files(files: Mapping[str, str], out_dir: Path) -> list[str]:
     return changed
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit code (0 ok, 1 stale with --check or a bad .msg)."""
-    parser = argparse.ArgumentParser(prog="python -m teleimpedance.msggen", description=__doc__,
+def main(argv: Sequence[str] | None = None, prog: str = "gen_firmware_msgs") -> int:
+    """Entry point; returns the exit code (0 ok, 1 stale with --check or a bad .msg).
+
+    ``prog`` names the command in the usage: the ``gen_firmware_msgs`` executable, or
+    ``python -m teleimpedance.msggen``.
+    """
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     parser.add_argument("--root", type=Path, default=None, help="workspace root")
     parser.add_argument("-o", "--output", type=Path, default=None,

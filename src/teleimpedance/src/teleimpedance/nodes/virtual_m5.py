@@ -23,7 +23,7 @@ KEY_HELP = """virtual_m5 keys:
   +  scaling up (=)         -  scaling down
   q/a  translational FSR up/down    w/s  rotational FSR up/down
   0  both FSRs released     h  this help     x  quit the key reader (node keeps running)
-  Ctrl-C  stop the node"""
+  Ctrl-C  stop (inside roslaunch: the whole launch, as usual)"""
 
 
 @dataclass(frozen=True)
@@ -160,11 +160,16 @@ class VirtualM5Node:
 
     @staticmethod
     def _print(text: str) -> None:
-        sys.stdout.write(text.replace("\n", "\r\n") + "\r\n")
-        sys.stdout.flush()
+        print(text, flush=True)  # cbreak keeps output processing: "\n" is a new line
 
     def run_keyboard(self) -> None:
-        """Read single keys from the terminal (raw mode, restored on exit)."""
+        """Read single keys from the terminal (cbreak mode, restored on exit).
+
+        cbreak, not raw: keys arrive one at a time without echo, but the terminal keeps its output
+        processing (newline -> CR LF), so the log lines of every other node in the same terminal
+        (roslaunch) are not staircased, and Ctrl-C stays a signal to the terminal's foreground
+        process: inside roslaunch that stops the whole launch, not only this reader.
+        """
         if not sys.stdin.isatty():
             rospy.logwarn("virtual_m5: ~interactive needs a terminal on stdin; keys disabled")
             return
@@ -174,15 +179,16 @@ class VirtualM5Node:
         fd = sys.stdin.fileno()
         saved = termios.tcgetattr(fd)
         self._print(KEY_HELP)
+        rospy.on_shutdown(lambda: termios.tcsetattr(fd, termios.TCSADRAIN, saved))
         try:
-            tty.setraw(fd)  # raw: one key at a time, no echo; Ctrl-C arrives as a byte
+            tty.setcbreak(fd)
             while not rospy.is_shutdown():
                 ready, _, _ = select.select([fd], [], [], 0.1)
                 if not ready:
                     continue
                 key = os.read(fd, 1).decode(errors="ignore")
-                if key in ("\x03", "\x04"):  # Ctrl-C / Ctrl-D: stop the node, as Ctrl-C would
-                    rospy.signal_shutdown("Ctrl-C in the virtual_m5 terminal")
+                if key == "\x04":  # Ctrl-D: stop the node (Ctrl-C is a signal, see above)
+                    rospy.signal_shutdown("Ctrl-D in the virtual_m5 terminal")
                     break
                 if not self.handle_key(key):
                     break

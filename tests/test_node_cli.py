@@ -1,0 +1,175 @@
+"""The command lines: every executable in nodes/ answers ``--help`` without a ROS master; a node
+that waits for a missing master stops on SIGTERM; a running node stops on SIGTERM; catkin_ws.sh has
+a usage text and rejects unknown commands; no launch file shows a false "Required Arguments"."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+from rosharness import NODES_DIR, ROOT, free_port, wait_for
+
+EXECUTABLES = sorted(p.name for p in NODES_DIR.iterdir() if p.is_file())
+NODES = [  # the rospy nodes (the others are command-line tools)
+    "aruco_tracker", "demo_recorder", "feedback_gui", "franka_adapter", "m5_bridge",
+    "scripted_operator", "sim_cameras", "sim_robot", "teleop", "virtual_m5", "virtual_webcam",
+    "webcam",
+]  # fmt: skip
+LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch")) + sorted(
+    (ROOT / "src" / "teleimpedance" / "launch").glob("*.launch")
+)
+
+
+def no_master_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{free_port()}"  # nobody listens there
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def test_every_node_is_a_listed_executable():
+    assert set(NODES) <= set(EXECUTABLES)
+
+
+@pytest.mark.timeout(300)
+def test_every_executable_answers_help_without_a_master():
+    env = no_master_env()
+    procs = {
+        name: subprocess.Popen(
+            [str(NODES_DIR / name), "--help"],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name in EXECUTABLES
+    }
+    for name, proc in procs.items():
+        out, err = proc.communicate(timeout=240)
+        assert proc.returncode == 0, (name, err[-2000:])
+        assert "usage:" in out and name in out.splitlines()[0], (name, out[:300])
+        assert "master" not in err.lower(), (name, err)
+        if name in NODES:  # the node's docstring: what it publishes, its parameters
+            assert "topics" in out.lower() and "parameters" in out.lower(), (name, out)
+            assert "ROS arguments" in out, name
+
+
+def test_gen_firmware_msgs_usage_names_itself():
+    out = subprocess.run(
+        [str(NODES_DIR / "gen_firmware_msgs"), "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0 and out.stdout.startswith("usage: gen_firmware_msgs"), out.stdout
+
+
+def test_a_node_rejects_an_unknown_option_and_passes_ros_arguments():
+    env = no_master_env()
+    bad = subprocess.run(
+        [str(NODES_DIR / "teleop"), "--bogus"], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert bad.returncode == 2 and "--bogus" in bad.stderr
+    ok = subprocess.run(
+        [str(NODES_DIR / "teleop"), "--help", "__name:=x", "interface/pose:=/p", "_rate:=2"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert ok.returncode == 0, ok.stderr
+
+
+@pytest.mark.timeout(300)
+def test_nodes_waiting_for_a_missing_master_stop_on_sigterm():
+    env = no_master_env()
+    procs = {
+        name: subprocess.Popen(
+            [str(NODES_DIR / name)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        for name in NODES
+    }
+    try:
+        for name, proc in procs.items():
+            seen = []
+            for line in proc.stderr:  # blocks until the node is past its imports
+                seen.append(line)
+                if "waiting for the ROS master" in line:
+                    break
+            assert "waiting for the ROS master" in seen[-1], (name, seen)
+            t0 = time.monotonic()
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(5)
+            assert time.monotonic() - t0 < 5, name
+            assert proc.returncode == -signal.SIGTERM, (name, proc.returncode)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_running_nodes_stop_on_sigterm(roscore, start_node):
+    import rosgraph
+
+    master = rosgraph.Master("/cli_test", master_uri=roscore.uri)
+    procs = [
+        start_node("teleop", name="cli_teleop"),
+        start_node("m5_bridge", name="cli_m5_bridge", params={"port": free_port()}),
+        start_node("franka_adapter", name="cli_franka_adapter"),
+    ]
+
+    def registered(name: str) -> bool:
+        try:
+            master.lookupNode(name)
+            return True
+        except rosgraph.MasterError:
+            return False
+
+    for proc, name in zip(
+        procs, ("/cli_teleop", "/cli_m5_bridge", "/cli_franka_adapter"), strict=True
+    ):
+        wait_for(lambda n=name: registered(n), 60, 0.2)
+        text = proc.log_text()
+        proc.process.send_signal(signal.SIGTERM)
+        proc.process.wait(10)  # TimeoutExpired: SIGTERM ignored
+        text = proc.log_path.read_text(errors="replace")
+        proc.stop()
+        assert "Traceback" not in text, text[-2000:]
+
+
+def catkin_ws(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [str(ROOT / "catkin_ws.sh"), *args], capture_output=True, text=True, timeout=60
+    )
+
+
+def test_catkin_ws_help_unknown_and_missing_command():
+    help_ = catkin_ws("--help")
+    assert help_.returncode == 0, help_.stderr
+    assert help_.stdout.startswith("usage: ./catkin_ws.sh COMMAND")
+    for command in ("setup", "build", "test", "demo", "launch", "check", "shell", "run"):
+        assert f"\n  {command}" in help_.stdout, command
+    assert "set -e" not in help_.stdout
+    unknown = catkin_ws("frobnicate")
+    assert unknown.returncode == 2 and "unknown command 'frobnicate'" in unknown.stderr
+    assert unknown.stdout == ""
+    none = catkin_ws()
+    assert none.returncode == 2 and "usage:" in none.stderr
+
+
+@pytest.mark.parametrize("launch", LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_ros_args_list_no_required_argument(launch):
+    out = subprocess.run(
+        ["roslaunch", str(launch), "--ros-args"], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    assert "Required Arguments" not in out.stdout, out.stdout
+    assert "undocumented" not in out.stdout, out.stdout
