@@ -189,10 +189,11 @@ cmd_check() {
   # The three things a fresh trixie machine got wrong (docs/install.md); one line each.
   local failed=0 f interp rpp found qt plugin
   [ -d "$ROOT/devel/lib/teleimpedance" ] || { log "not built yet: ./catkin_ws.sh build"; exit 1; }
-  for f in "$ROOT"/devel/lib/teleimpedance/*; do
-    interp="$(head -n1 "$f" | sed 's/^#! *//; s/ .*//')"
+  for f in "$ROOT"/src/teleimpedance/nodes/*; do
+    f="$ROOT/devel/lib/teleimpedance/$(basename "$f")"
+    interp="$(head -n1 "$f" 2>/dev/null | sed 's/^#! *//; s/ .*//')"
     if [ "$interp" != "$VENV/bin/python" ]; then
-      log "FAIL node wrapper $(basename "$f") runs $interp, not $VENV/bin/python (catkin ignored Python_EXECUTABLE)"
+      log "FAIL node wrapper $(basename "$f") runs ${interp:-nothing}, not $VENV/bin/python (catkin ignored Python_EXECUTABLE?)"
       failed=1
     fi
   done

@@ -1,0 +1,276 @@
+"""Dataset writers: one ``.npz`` per demonstration plus ``index.json``, or a robomimic HDF5.
+
+npz: ``<out>/<demo>.npz`` holds every key of :attr:`Demo.arrays` under its name (``obs/ee_pos``
+...), plus ``__meta__`` (a 0-d string array: the metadata as JSON). ``<out>/index.json`` lists the
+demonstrations (file, samples, success, source bag, duration) and the failed bags.
+
+HDF5 (robomimic layout), ``<out>/dataset.hdf5``::
+
+    data                      attrs: total (samples), env_args (JSON), date, export_version
+      demo_<i>                attrs: num_samples, source_bag, success, metadata (JSON)
+        obs/<key>             ee_pos, ee_quat, joint_pos, joint_vel, gripper, wrench, peg_pose,
+                              hole_pose, static_image, wrist_image (robomimic's flat obs names:
+                              obs/images/static -> obs/static_image)
+        actions               (N, 13) float64: actions/vices (12) then actions/gripper (1)
+        action_dict/<key>     pose, stiffness, damping, gripper, gripper_width, vices
+        rewards               (N,) float64: task/success as 0/1 (sparse reward)
+        dones                 (N,) uint8: 1 at the last sample
+        time, task/..., interface/...  the remaining keys as in the npz files
+    mask/train, mask/valid    demo names (bytes), a seeded split
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teleimpedance.export.core import Demo
+
+EXPORT_VERSION = "1"
+INDEX_NAME = "index.json"
+HDF5_NAME = "dataset.hdf5"
+
+
+def _jsonable(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
+
+
+NPZ_CHUNK_BYTES = 1 << 22  # array bytes handed to the zip writer per call (CRC then write)
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+    """One ``.npy`` member, stored (not deflated), array bytes streamed without a copy.
+
+    ``np.savez`` hands the zip writer ``tobytes()`` copies of 16 MiB pieces of each array; here
+    the writer gets memoryview slices of the array itself, so the bytes go from the array to
+    the file once (the zip CRC reads them, the ``write`` copies them into the page cache).
+    The result is the member ``np.savez`` writes: same name, npy header and data.
+    """
+    arr = np.asarray(array, order="C")  # (not ascontiguousarray: it makes 0-d arrays 1-d)
+    if arr.dtype.hasobject:
+        raise ValueError(f"{name}: object arrays cannot be written")
+    with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+        # header: dtype, order and shape only (our keys have short shapes, so version 1.0)
+        np.lib.format.write_array_header_1_0(fh, np.lib.format.header_data_from_array_1_0(arr))
+        if arr.nbytes == 0:
+            return
+        view = memoryview(arr.reshape(-1).view(np.uint8))
+        for start in range(0, len(view), NPZ_CHUNK_BYTES):
+            fh.write(view[start : start + NPZ_CHUNK_BYTES])
+
+
+def write_npz(demo: Demo, out_dir: Path, compress: bool = False) -> Path:
+    """Write one demonstration to ``out_dir/<name>.npz``.
+
+    Args:
+        demo: The demonstration.
+        out_dir: Existing output directory.
+        compress: Use ``np.savez_compressed`` (smaller, slower).
+
+    Returns:
+        The file written (readable with ``np.load``; the same members ``np.savez`` writes).
+    """
+    path = out_dir / f"{demo.name}.npz"
+    tmp = out_dir / f".{demo.name}.npz.part"
+    arrays = dict(demo.arrays)
+    arrays["__meta__"] = np.array(json.dumps(_jsonable(demo.metadata)))
+    if compress:
+        with tmp.open("wb") as f:
+            np.savez_compressed(f, **arrays)
+    else:
+        with tmp.open("wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, True) as zf:
+            for key, value in arrays.items():
+                _write_member(zf, key, np.asarray(value))
+    tmp.replace(path)
+    return path
+
+
+def summary(demo: Demo, file: str) -> dict[str, Any]:
+    """The index entry of one demonstration."""
+    t = demo.arrays["time"]
+    return {
+        "name": demo.name,
+        "file": file,
+        "num_samples": demo.num_samples,
+        "duration_s": float((t[-1] - t[0]) / 1e9) if len(t) else 0.0,
+        "success": bool(demo.arrays["success"]),
+        "source_bag": str(demo.source),
+        "recovered": bool(demo.metadata.get("recovered", False)),
+        "keys": sorted(demo.arrays),
+        "warnings": demo.warnings,
+    }
+
+
+def write_index(
+    out_dir: Path,
+    demos: Sequence[dict[str, Any]],
+    failed: Sequence[dict[str, str]],
+    settings: dict[str, Any],
+) -> Path:
+    """Write ``index.json`` (demonstrations in input order, failed bags, export settings)."""
+    path = out_dir / INDEX_NAME
+    doc = {
+        "export_version": EXPORT_VERSION,
+        "settings": settings,
+        "demos": list(demos),
+        "failed": list(failed),
+    }
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path
+
+
+def hdf5_obs_name(key: str) -> str:
+    """``obs/images/static`` -> ``static_image``; ``obs/ee_pos`` -> ``ee_pos``."""
+    rest = key.removeprefix("obs/")
+    if rest.startswith("images/"):
+        return rest.removeprefix("images/") + "_image"
+    return rest
+
+
+def write_hdf5_demo(demo: Demo, path: Path) -> None:
+    """Write one demonstration as a robomimic ``demo`` group in its own file (group ``demo``)."""
+    import h5py
+
+    with h5py.File(path, "w") as f:
+        write_hdf5_group(demo, f.create_group("demo"))
+
+
+def write_hdf5_group(demo: Demo, g: Any) -> None:
+    """Write one demonstration into the (empty) h5py group ``g`` (robomimic layout).
+
+    Images are chunked one frame per chunk, the way they are read for training.
+    """
+    a = demo.arrays
+    for key, value in a.items():
+        if key == "success":
+            continue
+        if key.startswith("obs/"):
+            name = "obs/" + hdf5_obs_name(key)
+            if value.ndim == 4:
+                g.create_dataset(name, data=value, chunks=(1, *value.shape[1:]))
+            else:
+                g.create_dataset(name, data=value)
+        elif key.startswith("actions/"):
+            g.create_dataset("action_dict/" + key.removeprefix("actions/"), data=value)
+        else:
+            g.create_dataset(key, data=value)
+    n = demo.num_samples
+    g.create_dataset(
+        "actions", data=np.concatenate([a["actions/vices"], a["actions/gripper"][:, None]], 1)
+    )
+    rewards = a["task/success"].astype(np.float64) if "task/success" in a else np.zeros(n)
+    g.create_dataset("rewards", data=rewards)
+    dones = np.zeros(n, dtype=np.uint8)
+    if n:
+        dones[-1] = 1
+    g.create_dataset("dones", data=dones)
+    g.attrs["num_samples"] = n
+    g.attrs["source_bag"] = str(demo.source)
+    g.attrs["success"] = bool(a["success"])
+    g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
+
+
+def split(
+    names: Sequence[str], valid_fraction: float, seed: int = 0
+) -> tuple[list[str], list[str]]:
+    """A reproducible train/valid split of demo names (valid gets ``round(n * fraction)``)."""
+    n = len(names)
+    n_valid = int(round(n * valid_fraction)) if n > 1 else 0
+    perm = np.random.default_rng(seed).permutation(n)
+    valid = sorted((names[i] for i in perm[:n_valid]), key=names.index)
+    train = [x for x in names if x not in set(valid)]
+    return train, valid
+
+
+def _finish_hdf5(f: Any, names: list[str], total: int, env_args: dict[str, Any], vf: float) -> None:
+    data = f["data"]
+    data.attrs["total"] = total
+    data.attrs["env_args"] = json.dumps(env_args)
+    data.attrs["date"] = datetime.date.today().isoformat()
+    data.attrs["export_version"] = EXPORT_VERSION
+    train, valid = split(names, vf)
+    f.create_dataset("mask/train", data=np.array(train, dtype="S"))
+    f.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
+
+
+def merge_hdf5(
+    parts: Sequence[Path], out: Path, env_args: dict[str, Any], valid_fraction: float
+) -> list[str]:
+    """Merge per-demo part files (in order) into one robomimic file ``out``.
+
+    Args:
+        parts: Files written by :func:`write_hdf5_demo`, in the dataset's order.
+        out: The dataset file (replaced).
+        env_args: robomimic's ``data.attrs['env_args']`` (stored as JSON).
+        valid_fraction: Fraction of demos in ``mask/valid``.
+
+    Returns:
+        The demo names (``demo_0`` ...).
+    """
+    import h5py
+
+    tmp = out.with_name(f".{out.name}.part")
+    names = []
+    total = 0
+    with h5py.File(tmp, "w") as f:
+        data = f.create_group("data")
+        for i, part in enumerate(parts):
+            name = f"demo_{i}"
+            with h5py.File(part, "r") as src:
+                src.copy(src["demo"], data, name=name)
+                total += int(src["demo"].attrs["num_samples"])
+            names.append(name)
+        _finish_hdf5(f, names, total, env_args, valid_fraction)
+    tmp.replace(out)
+    return names
+
+
+class Hdf5Dataset:
+    """A robomimic file written demo by demo in one process (no part files, no copy).
+
+    ``add`` writes ``data/demo_<i>`` straight into ``.<name>.part`` next to ``out``; ``finish``
+    adds the file attributes and masks and renames it to ``out``; ``abort`` removes it. The
+    result is the file :func:`merge_hdf5` makes from part files (used by parallel exports).
+    """
+
+    def __init__(self, out: Path) -> None:
+        import h5py
+
+        self.out = out
+        self.tmp = out.with_name(f".{out.name}.part")
+        self.file = h5py.File(self.tmp, "w")
+        self.file.create_group("data")
+        self.names: list[str] = []
+        self.total = 0
+
+    def add(self, demo: Demo) -> str:
+        """Write one demonstration; returns its group name (``demo_<i>``)."""
+        name = f"demo_{len(self.names)}"
+        group = self.file["data"].create_group(name)
+        try:
+            write_hdf5_group(demo, group)
+        except Exception:
+            del self.file["data"][name]  # a failed demo leaves no half-written group
+            raise
+        self.names.append(name)
+        self.total += demo.num_samples
+        return name
+
+    def finish(self, env_args: dict[str, Any], valid_fraction: float) -> list[str]:
+        """Complete and rename the file; returns the demo names."""
+        _finish_hdf5(self.file, self.names, self.total, env_args, valid_fraction)
+        self.file.close()
+        self.tmp.replace(self.out)
+        return self.names
+
+    def abort(self) -> None:
+        """Close and delete the unfinished file."""
+        if self.file.id.valid:
+            self.file.close()
+        self.tmp.unlink(missing_ok=True)

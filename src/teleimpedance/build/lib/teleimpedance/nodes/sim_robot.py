@@ -1,0 +1,311 @@
+"""The ``sim_robot`` node: the pybullet Panda (teleimpedance.sim.robot.SimRobot) on ROS."""
+
+from __future__ import annotations
+
+import copy
+import threading
+import time
+import warnings
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, TransformStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger, TriggerResponse
+
+from teleimpedance.params import params_from_defaults
+from teleimpedance.ros.node import start_node
+from teleimpedance.ros.params import private_params
+from teleimpedance.sim import scene
+from teleimpedance.sim.robot import SimConfig, SimRobot
+from teleimpedance.teleop.config import range_beyond, stiffness_ranges
+from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
+
+NODE_DEFAULTS: dict[str, Any] = {
+    "real_time": False,
+    "real_time_factor": 1.0,
+    "seed": -1,
+    "publish_rate": 100.0,
+    "objects_rate": 50.0,
+    "clock_period": 0.005,
+    "robot_description_param": "robot_description",
+    "base_frame": "panda_link0",
+    "publish_object_tf": True,
+    "publisher_queue_size": 0,
+}
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with every key of ``over`` replacing it (mappings merged recursively)."""
+    out = copy.deepcopy(dict(base))
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def fill_pose(msg: Pose, position: np.ndarray, quaternion: np.ndarray) -> None:
+    """Write position [m] and quaternion (x y z w) into a geometry_msgs/Pose."""
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in position)
+    o = msg.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
+
+
+class SimRobotNode:
+    """Simulated Franka Panda under Cartesian impedance control, with the peg-in-hole scene.
+
+    Physics and control run at ``~physics/time_step`` (1 kHz) in the main thread; joint_states,
+    robot/ee_pose and robot/wrench are published at ``~publish_rate`` of sim time, sim/objects,
+    sim/task and the objects' TF at ``~objects_rate``, ``/clock`` every ``~clock_period``.
+    All stamps are sim time (launch files set ``/use_sim_time``).
+
+    Subscribed topics:
+        teleop/command (teleimpedance_msgs/ImpedanceCommand): target panda_hand pose in
+            panda_link0, stiffness, damping (per unit mass, see README). Stale (older than
+            ~safety/command_timeout of sim time), NaN/inf or out-of-workspace -> hold.
+        teleop/gripper (teleimpedance_msgs/GripperCommand): closed (grasp with force) / open to width.
+
+    Published topics:
+        /clock (rosgraph_msgs/Clock): sim time.
+        joint_states (sensor_msgs/JointState): panda_joint1..7, panda_finger_joint1..2.
+        robot/ee_pose (geometry_msgs/PoseStamped): panda_hand in panda_link0.
+        robot/wrench (geometry_msgs/WrenchStamped): estimated external wrench on the hand, base
+            frame (hand weight removed).
+        sim/objects (geometry_msgs/PoseArray): [peg centre, hole frame (rim centre, z up)].
+        sim/task (teleimpedance_msgs/TaskStatus): phase, insertion depth, lateral error, grasp, success.
+        tf: panda_link0 -> peg, panda_link0 -> hole (if ~publish_object_tf).
+
+    Services:
+        sim/reset (std_srvs/Trigger): robot back to the ready posture, objects to new start poses
+            (seed + number of resets when ~seed >= 0).
+
+    Parameters (config/sim_robot.yaml has all of them with units; missing ones take its values):
+        ~real_time (bool, false), ~real_time_factor (float, 1), ~seed (int, -1 = nominal poses),
+        ~publish_rate (float, Hz, 100), ~objects_rate (float, Hz, 50),
+        ~clock_period (float, s, 0.005),
+        ~robot_description_param (str, robot_description), ~base_frame (str, panda_link0),
+        ~publish_object_tf (bool, true), ~publisher_queue_size (int, 0 = synchronous publishing),
+        ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
+        ~safety/*, ~wrench/*.
+    """
+
+    def __init__(self) -> None:
+        own, ns = private_params()
+        teleop = own.pop("teleop", None)  # the teleop's stiffness ranges, checked below
+        params = deep_merge(scene.load_config(), own)
+        own_keys = {k: params.pop(k) for k in NODE_DEFAULTS if k in params}
+        try:
+            node = params_from_defaults(NODE_DEFAULTS, own_keys, ns)
+            config = SimConfig.from_dict(params, prefix=ns)
+        except ValueError as err:  # ParamError, SimConfigError
+            rospy.logfatal(f"sim_robot: bad parameter: {err}")
+            raise
+        self.real_time = node["real_time"]
+        self.rtf = node["real_time_factor"]
+        self.seed = node["seed"]
+        rate = node["publish_rate"]
+        objects_rate = node["objects_rate"]
+        self.clock_period = node["clock_period"]
+        self.queue_size = node["publisher_queue_size"]
+        if min(rate, objects_rate, self.rtf, self.clock_period) <= 0:
+            msg = (
+                f"{ns}publish_rate, {ns}objects_rate, {ns}real_time_factor and "
+                f"{ns}clock_period must be > 0"
+            )
+            rospy.logfatal(msg)
+            raise ValueError(msg)
+        self.publish_period = 1.0 / rate
+        self.objects_period = 1.0 / objects_rate
+        self.frame = node["base_frame"]
+        self.publish_object_tf = node["publish_object_tf"]
+        if isinstance(teleop, dict):
+            limit = config.controller.max_stiffness
+            for name, wanted, top, unit in zip(
+                ("translational", "rotational"), stiffness_ranges(teleop),
+                (float(min(limit[:3])), float(min(limit[3:]))), ("N/m", "Nm/rad"), strict=True,
+            ):  # fmt: skip
+                warning = range_beyond(name, wanted, top, unit, f"sim_robot ({ns}controller/max_stiffness)")
+                if warning:
+                    rospy.logwarn(f"sim_robot: {warning}")
+        self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
+        self.resets = 0
+        rospy.set_param(node["robot_description_param"], scene.robot_urdf_text(config.scene))
+
+        self._lock = threading.Lock()
+        self._command: ImpedanceCommand | None = None
+        self._gripper: GripperCommand | None = None
+        self._reset_requested = threading.Event()
+        self._reset_done = threading.Event()
+
+        # ~publisher_queue_size 0: synchronous publishers (queue_size None), the message is
+        # written in this thread. With a queue, rospy hands every message to a writer thread per
+        # subscriber, which then competes with the 1 kHz loop for the GIL (bench/sim_robot_node.py).
+        qs = self.queue_size if self.queue_size > 0 else None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # rospy warns about queue_size=None
+            self.pub_clock = rospy.Publisher("/clock", Clock, queue_size=qs)
+            self.pub_joints = rospy.Publisher("joint_states", JointState, queue_size=qs)
+            self.pub_pose = rospy.Publisher("robot/ee_pose", PoseStamped, queue_size=qs)
+            self.pub_wrench = rospy.Publisher("robot/wrench", WrenchStamped, queue_size=qs)
+            self.pub_objects = rospy.Publisher("sim/objects", PoseArray, queue_size=qs)
+            self.pub_task = rospy.Publisher("sim/task", TaskStatus, queue_size=qs)
+        self.tf = tf2_ros.TransformBroadcaster() if self.publish_object_tf else None
+        rospy.Subscriber("teleop/command", ImpedanceCommand, self._on_command, queue_size=1)
+        rospy.Subscriber("teleop/gripper", GripperCommand, self._on_gripper, queue_size=10)
+        rospy.Service("sim/reset", Trigger, self._on_reset)
+
+        self._js = JointState(name=list(self.sim.joint_state().names))
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = self.frame
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = self.frame
+        self._objects = PoseArray(poses=[Pose(), Pose()])
+        self._objects.header.frame_id = self.frame
+        self._task = TaskStatus()
+        rospy.loginfo(
+            f"sim_robot ready: dt {config.time_step * 1e3:.1f} ms, publishing at {rate:.0f} Hz, "
+            f"real_time {self.real_time}, seed {self.seed}"
+        )
+
+    # -------------------------------------------------------------- callbacks
+    def _on_command(self, msg: ImpedanceCommand) -> None:
+        with self._lock:
+            self._command = msg
+
+    def _on_gripper(self, msg: GripperCommand) -> None:
+        with self._lock:
+            self._gripper = msg
+
+    def _on_reset(self, _req: Any) -> TriggerResponse:
+        self._reset_done.clear()
+        self._reset_requested.set()
+        if not self._reset_done.wait(timeout=10.0):
+            return TriggerResponse(success=False, message="the simulation loop did not answer")
+        return TriggerResponse(success=True, message=f"reset {self.resets}")
+
+    # -------------------------------------------------------------- loop
+    def _apply_inputs(self) -> None:
+        with self._lock:
+            cmd, self._command = self._command, None
+            grip, self._gripper = self._gripper, None
+        if cmd is not None:
+            p, o = cmd.pose.position, cmd.pose.orientation
+            self.sim.set_command(
+                [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], list(cmd.stiffness), list(cmd.damping)
+            )
+        if grip is not None:
+            self.sim.set_gripper(grip.closed, grip.width, grip.force)
+
+    def _publish(self, stamp: rospy.Time) -> None:
+        """joint_states, robot/ee_pose, robot/wrench."""
+        sim = self.sim
+        js = sim.joint_state()
+        self._js.header.stamp = stamp
+        self._js.position = js.position.tolist()
+        self._js.velocity = js.velocity.tolist()
+        self._js.effort = js.effort.tolist()
+        self.pub_joints.publish(self._js)
+
+        pos, quat = sim.ee_pose()
+        self._pose.header.stamp = stamp
+        fill_pose(self._pose.pose, pos, quat)
+        self.pub_pose.publish(self._pose)
+
+        w = sim.wrench
+        self._wrench.header.stamp = stamp
+        f, t = self._wrench.wrench.force, self._wrench.wrench.torque
+        f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+        self.pub_wrench.publish(self._wrench)
+
+    def _publish_objects(self, stamp: rospy.Time) -> None:
+        """sim/objects, sim/task and the objects' TF."""
+        sim = self.sim
+        (pp, pq), (hp, hq) = sim.object_poses()
+        self._objects.header.stamp = stamp
+        fill_pose(self._objects.poses[0], pp, pq)
+        fill_pose(self._objects.poses[1], hp, hq)
+        self.pub_objects.publish(self._objects)
+
+        ts = sim.task_state()
+        self._task.header.stamp = stamp
+        self._task.phase = ts.phase
+        self._task.insertion_depth = ts.insertion_depth
+        self._task.lateral_error = ts.lateral_error
+        self._task.peg_grasped = ts.peg_grasped
+        self._task.success = ts.success
+        self.pub_task.publish(self._task)
+
+        if self.tf is not None:
+            out = []
+            for child, (p, q) in (("peg", (pp, pq)), ("hole", (hp, hq))):
+                tr = TransformStamped()
+                tr.header.stamp = stamp
+                tr.header.frame_id = self.frame
+                tr.child_frame_id = child
+                (
+                    tr.transform.translation.x,
+                    tr.transform.translation.y,
+                    tr.transform.translation.z,
+                ) = (float(v) for v in p)
+                r = tr.transform.rotation
+                r.x, r.y, r.z, r.w = (float(v) for v in q)
+                out.append(tr)
+            self.tf.sendTransform(out)
+
+    def spin(self) -> None:
+        """Step, publish and pace until shutdown."""
+        sim = self.sim
+        next_pub = 0.0
+        next_objects = 0.0
+        next_clock = 0.0
+        clock = Clock()
+        wall0 = time.perf_counter()
+        sim0 = sim.time
+        eps = 0.5 * sim.dt
+        while not rospy.is_shutdown():
+            if self._reset_requested.is_set():
+                self._reset_requested.clear()
+                self.resets += 1
+                seed = self.seed + self.resets if self.seed >= 0 else None
+                sim.reset(seed, keep_time=True)  # the ROS clock never goes backwards
+                self._reset_done.set()
+            self._apply_inputs()
+            sim.step(1)
+            t = sim.time
+            stamp = None
+            if t + eps >= next_clock:
+                stamp = rospy.Time.from_sec(t)
+                clock.clock = stamp
+                self.pub_clock.publish(clock)
+                next_clock += self.clock_period
+                if next_clock < t:
+                    next_clock = t + self.clock_period
+            if t + eps >= next_pub:
+                self._publish(stamp or rospy.Time.from_sec(t))
+                next_pub += self.publish_period
+                if next_pub < t:
+                    next_pub = t + self.publish_period
+            if t + eps >= next_objects:
+                self._publish_objects(stamp or rospy.Time.from_sec(t))
+                next_objects += self.objects_period
+                if next_objects < t:
+                    next_objects = t + self.objects_period
+            if self.real_time:
+                ahead = (t - sim0) / self.rtf - (time.perf_counter() - wall0)
+                if ahead > 0.002:
+                    time.sleep(ahead)
+                elif ahead < -0.5:  # far behind (machine busy): do not try to catch up
+                    wall0 = time.perf_counter()
+                    sim0 = t
+        sim.close()
+
+
+def main() -> None:
+    start_node("sim_robot", SimRobotNode.__doc__)
+    SimRobotNode().spin()

@@ -1,0 +1,1 @@
+"""Demonstration recording logic (ROS-free): start/stop state machine, naming, disk, metadata."""

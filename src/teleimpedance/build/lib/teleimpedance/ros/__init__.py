@@ -1,0 +1,1 @@
+"""ROS message <-> bytes/core-type conversion (the only package that may import genpy classes)."""

@@ -1,0 +1,64 @@
+"""Starting a node: its command line, the wait for the master, ``rospy.init_node``.
+
+rospy waits for a missing master inside ``init_node`` in a loop that a SIGTERM does not end (it
+only sets rospy's shutdown flag); here the wait happens before ``init_node``, under the default
+signal handling, so a node that never found its master stops on SIGTERM or Ctrl-C at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Callable
+
+import rosgraph
+import rospy
+
+from teleimpedance.nodecli import parse_node_args
+
+MASTER_POLL_S = 0.5
+
+
+def wait_for_master(name: str) -> None:
+    """Return once the master answers; says once, on stderr, what it waits for."""
+    master = rosgraph.Master(f"/{name}_wait_for_master")
+    said = False
+    while True:
+        try:
+            master.getPid()
+            return
+        except (OSError, rosgraph.MasterException):
+            if not said:
+                print(
+                    f"{name}: waiting for the ROS master at {rosgraph.get_master_uri()} "
+                    "(is roscore running? ROS_MASTER_URI)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                said = True
+            time.sleep(MASTER_POLL_S)
+
+
+def start_node(
+    name: str,
+    doc: str | None,
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
+    **init_kwargs: object,
+) -> argparse.Namespace:
+    """Parse the command line (``--help`` needs no master), wait for the master, init the node.
+
+    Returns:
+        The node's own options (those ``add_arguments`` declared).
+    """
+    args = parse_node_args(name, doc, sys.argv[1:], add_arguments)
+    # SIGTERM at its default (terminate) while there is nothing to shut down; Ctrl-C quietly.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        wait_for_master(name)
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    rospy.init_node(name, **init_kwargs)  # type: ignore[arg-type]
+    return args

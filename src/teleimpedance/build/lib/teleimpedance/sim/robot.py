@@ -1,0 +1,533 @@
+"""The simulated Panda in the peg-in-hole scene, stepped at 1 kHz (ROS-free).
+
+``SimRobot`` owns a pybullet DIRECT client: it builds the scene (:mod:`teleimpedance.sim.scene`),
+runs the Cartesian impedance controller (:mod:`teleimpedance.sim.controller`) every physics step,
+drives the gripper, estimates the external wrench and reports the task status. Time is the
+simulation's own clock (``SimRobot.time``, seconds since the start), advanced by :meth:`SimRobot.step`.
+
+Safety (the robot never jumps): a command is rejected when any number in it is NaN/inf, its
+position lies outside the workspace box or farther than ``max_target_distance`` from the hand; a command older than ``command_timeout`` (sim time since it
+arrived) is stale. In both cases the robot holds the hand pose measured at that moment, with the last
+valid stiffness and damping, until a new valid command arrives. Each hold episode is reported once
+through ``on_event`` (not at 1 kHz).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pybullet
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.params import ParamError, ParamReader
+from teleimpedance.sim import scene as scn
+from teleimpedance.sim.controller import CartesianImpedanceController, ControllerConfig
+
+LOG = logging.getLogger(__name__)
+
+JOINT_NAMES = (*scn.ARM_JOINT_NAMES, *scn.FINGER_JOINT_NAMES)
+
+
+class _Client:
+    """pybullet's functions bound to one physics client.
+
+    Like pybullet_utils' BulletClient, but each bound function is made once and cached (BulletClient
+    builds a new partial on every call, a measurable cost at 1 kHz).
+    """
+
+    def __init__(self, connection_mode: int) -> None:
+        self._client = pybullet.connect(connection_mode)
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(pybullet, name)
+        if callable(attr):
+            attr = functools.partial(attr, physicsClientId=self._client)
+        setattr(self, name, attr)
+        return attr
+
+
+class SimConfigError(ParamError):
+    """A simulation parameter is missing or out of range (the message names it)."""
+
+
+_read = ParamReader(SimConfigError)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything ``SimRobot`` needs, validated (see ``config/sim_robot.yaml`` for units)."""
+
+    scene: scn.SceneConfig
+    controller: ControllerConfig
+    time_step: float = 0.001
+    solver_iterations: int = 50
+    gravity: float = -9.81
+    gripper_max_width: float = 0.08
+    gripper_open_force: float = 20.0
+    gripper_max_force: float = 70.0
+    gripper_default_force: float = 30.0
+    gripper_max_speed: float = 0.1
+    command_timeout: float = 0.25
+    workspace_min: np.ndarray = field(default_factory=lambda: np.array([0.05, -0.7, 0.03]))
+    workspace_max: np.ndarray = field(default_factory=lambda: np.array([0.9, 0.7, 1.0]))
+    max_target_distance: float = 0.3
+    wrench_filter_time_constant: float = 0.01
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], prefix: str = "") -> SimConfig:
+        """From the whole sim_robot mapping (YAML or the node's private parameters)."""
+        scene_d = _read.section(d, "scene", prefix, required=True)
+        phys, grip, safe, wr, ctrl_d = (
+            _read.section(d, key, prefix)
+            for key in ("physics", "gripper", "safety", "wrench", "controller")
+        )
+        pp, gp, sp, wp = (prefix + s for s in ("physics/", "gripper/", "safety/", "wrench/"))
+        try:
+            scene_cfg = scn.SceneConfig.from_dict(scene_d, prefix + "scene/")
+            ctrl = ControllerConfig.from_dict(ctrl_d, prefix + "controller/")
+        except ValueError as exc:
+            raise SimConfigError(str(exc)) from exc
+        num = _read.number
+        cfg = cls(
+            scene=scene_cfg,
+            controller=ctrl,
+            time_step=num(phys, "time_step", pp, 0.001, minimum=1e-5, maximum=0.01),
+            solver_iterations=_read.integer(phys, "solver_iterations", pp, 50, minimum=1),
+            gravity=num(phys, "gravity", pp, -9.81, minimum=-100.0),
+            gripper_max_width=num(grip, "max_width", gp, 0.08, minimum=0.0),
+            gripper_open_force=num(grip, "open_force", gp, 20.0, minimum=0.0),
+            gripper_max_force=num(grip, "max_force", gp, 70.0, minimum=0.0),
+            gripper_default_force=num(grip, "default_grasp_force", gp, 30.0, minimum=0.0),
+            gripper_max_speed=num(grip, "max_speed", gp, 0.1, minimum=1e-3),
+            command_timeout=num(safe, "command_timeout", sp, 0.25, minimum=1e-4),
+            workspace_min=_read.vector(safe, "workspace_min", 3, sp, (0.05, -0.7, 0.03)),
+            workspace_max=_read.vector(safe, "workspace_max", 3, sp, (0.9, 0.7, 1.0)),
+            max_target_distance=num(safe, "max_target_distance", sp, 0.3, minimum=1e-3),
+            wrench_filter_time_constant=num(wr, "filter_time_constant", wp, 0.01, minimum=0.0),
+        )
+        if np.any(cfg.workspace_min >= cfg.workspace_max):
+            raise SimConfigError(
+                f"'{sp}workspace_min' must be below '{sp}workspace_max' on every axis"
+            )
+        return cfg
+
+
+@dataclass(frozen=True)
+class TaskState:
+    """Peg-in-hole status (see teleimpedance_msgs/TaskStatus)."""
+
+    phase: str
+    insertion_depth: float  # [m], <= 0 outside the hole
+    lateral_error: float  # [m]
+    peg_grasped: bool
+    success: bool
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Joint names (panda_joint1..7, finger 1, 2), positions [rad, m], velocities, efforts [Nm, N]."""
+
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class SimRobot:
+    """The Panda under Cartesian impedance control in the peg-in-hole scene.
+
+    Args:
+        config: the whole sim_robot configuration (a ``SimConfig`` or its mapping).
+        seed: start-pose randomisation seed; None or < 0 = nominal poses.
+        on_event: called with one message per safety episode (default: ``logging.warning``).
+    """
+
+    def __init__(
+        self,
+        config: SimConfig | Mapping[str, Any],
+        seed: int | None = None,
+        on_event: Callable[[str], None] | None = None,
+    ) -> None:
+        self.cfg = config if isinstance(config, SimConfig) else SimConfig.from_dict(config)
+        self.on_event = on_event or LOG.warning
+        self.bullet = _Client(pybullet.DIRECT)
+        self.client = self.bullet._client
+        self.dt = self.cfg.time_step
+        self.ctrl = CartesianImpedanceController(
+            self.cfg.controller, self.dt, self.cfg.scene.ready_joints
+        )
+        self.reset(seed)
+
+    # ------------------------------------------------------------------ setup
+    def reset(self, seed: int | None = None, keep_time: bool = False) -> None:
+        """Rebuild the scene (robot in the ready posture, objects at their start poses).
+
+        Args:
+            seed: start-pose seed (None or < 0: nominal poses).
+            keep_time: continue the clock (a ROS clock never goes back); else time restarts at 0.
+        """
+        self._t0 = getattr(self, "time", 0.0) if keep_time else 0.0
+        b = self.bullet
+        b.resetSimulation()
+        b.setGravity(0.0, 0.0, self.cfg.gravity)
+        b.setTimeStep(self.dt)
+        b.setPhysicsEngineParameter(numSolverIterations=self.cfg.solver_iterations)
+        self.start = scn.start_poses(self.cfg.scene, seed)
+        self.h = scn.build_scene(self.client, self.cfg.scene, self.start)
+        h = self.h
+        self._movable = h.movable_joints
+        self._arm = h.arm_joints
+        self._zeros9 = [0.0] * len(self._movable)
+        # Default velocity motors off, or TORQUE_CONTROL fights them.
+        b.setJointMotorControlArray(h.robot, self._arm, pybullet.VELOCITY_CONTROL, forces=[0.0] * 7)
+        b.enableJointForceTorqueSensor(h.robot, h.hand_link, True)
+        # The two fingers are coupled like the real hand's mechanism (the URDF's <mimic> is
+        # ignored by pybullet): without this the grasped peg slides sideways with the finger pair.
+        f1, f2 = h.finger_joints
+        gear = b.createConstraint(
+            h.robot, f1, h.robot, f2, pybullet.JOINT_GEAR, [1.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3
+        )
+        b.changeConstraint(gear, gearRatio=-1.0, erp=0.1, maxForce=200.0)
+        info = b.getDynamicsInfo(h.robot, h.hand_link)
+        self._hand_com_local = np.asarray(info[3])  # COM in the link frame (inertial frame)
+        self._hand_origin_in_com = (-self._hand_com_local).tolist()
+        self._ee_masses = [
+            (link, b.getDynamicsInfo(h.robot, link)[0]) for link in (h.hand_link, *h.finger_joints)
+        ]
+        self.ee_mass = float(sum(m for _, m in self._ee_masses))
+        # Centre of mass of hand + fingers in the hand frame: constant, as the coupled fingers
+        # move symmetrically.
+        hand_ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
+        hand_rot = Rotation.from_quat(hand_ls[5])
+        com = np.zeros(3)
+        for link, mass in self._ee_masses:
+            com += mass * np.asarray(
+                b.getLinkState(h.robot, link, computeForwardKinematics=True)[0]
+            )
+        self._ee_com_local = hand_rot.inv().apply(com / self.ee_mass - np.asarray(hand_ls[4]))
+        self.time = self._t0
+        self.steps = 0
+        self._read_state()
+        # Command state: hold the start pose with the default gains until a command arrives.
+        self.ctrl.reset(self.position, self.rotation, None)
+        self.target_position = self.position.copy()
+        self.target_rotation = self.rotation
+        self.stiffness = self.cfg.controller.default_stiffness.copy()
+        self.damping = self.cfg.controller.default_damping.copy()
+        self.command_time: float | None = None
+        self.holding = True
+        self.hold_reason = "no command yet"
+        self._logged_episode = False  # the initial hold is no event; a first bad command is
+        self.events: list[str] = []
+        self.tau = np.zeros(7)
+        self.ext_wrench_applied = np.zeros(6)
+        self._ext_active = False
+        self._wrench_raw = np.zeros(6)
+        self.wrench = np.zeros(6)
+        self._wrench_alpha = (
+            1.0
+            if self.cfg.wrench_filter_time_constant <= 0
+            else self.dt / (self.cfg.wrench_filter_time_constant + self.dt)
+        )
+        self.saturated_steps = 0
+        self.gripper_closed = False
+        self.gripper_width = self.cfg.scene.finger_width
+        self.gripper_force = self.cfg.gripper_open_force
+        self._apply_gripper()
+
+    # -------------------------------------------------------------- commands
+    def set_command(
+        self,
+        position: Sequence[float],
+        quaternion: Sequence[float],
+        stiffness: Sequence[float],
+        damping: Sequence[float],
+    ) -> bool:
+        """Accept an impedance command (base frame; quaternion x y z w; gains as in the message).
+
+        Returns:
+            True if accepted; False if rejected (NaN/inf, bad quaternion, outside the workspace,
+            too far from the hand):
+            the robot then holds its current pose with the last valid gains.
+        """
+        try:
+            p = np.asarray(position, dtype=float).reshape(3)
+            qt = np.asarray(quaternion, dtype=float).reshape(4)
+            k = np.asarray(stiffness, dtype=float).reshape(6)
+            d = np.asarray(damping, dtype=float).reshape(6)
+        except (TypeError, ValueError):
+            self._enter_hold("malformed command rejected")
+            return False
+        if not (
+            np.all(np.isfinite(p))
+            and np.all(np.isfinite(qt))
+            and np.all(np.isfinite(k))
+            and np.all(np.isfinite(d))
+        ):
+            self._enter_hold("command with NaN/inf rejected")
+            return False
+        norm = float(np.linalg.norm(qt))
+        if norm < 0.5 or norm > 1.5:
+            self._enter_hold(f"command with a non-unit quaternion (norm {norm:.3f}) rejected")
+            return False
+        if np.any(p < self.cfg.workspace_min) or np.any(p > self.cfg.workspace_max):
+            self._enter_hold(
+                f"command position {np.round(p, 3).tolist()} outside the workspace box rejected"
+            )
+            return False
+        distance = float(np.linalg.norm(p - self.position))
+        if distance > self.cfg.max_target_distance:
+            self._enter_hold(
+                f"command {distance:.3f} m away from the hand (> {self.cfg.max_target_distance} m)"
+                " rejected"
+            )
+            return False
+        self.target_position = p
+        self.target_rotation = Rotation.from_quat(qt / norm)
+        self.stiffness, self.damping = self.ctrl.clamp_gains(k, d)
+        self.command_time = self.time
+        if self.holding:
+            self.holding = False
+            self.hold_reason = ""
+            self._logged_episode = False
+        return True
+
+    def set_gripper(self, closed: bool, width: float = 0.08, force: float = 0.0) -> None:
+        """Gripper command: ``closed`` grasps with ``force`` [N]; open moves to ``width`` [m]."""
+        width = float(width) if np.isfinite(width) else self.gripper_width
+        force = float(force) if np.isfinite(force) else 0.0
+        self.gripper_closed = bool(closed)
+        self.gripper_width = float(np.clip(width, 0.0, self.cfg.gripper_max_width))
+        if closed:
+            f = force if force > 0 else self.cfg.gripper_default_force
+            self.gripper_force = float(min(f, self.cfg.gripper_max_force))
+        else:
+            self.gripper_force = self.cfg.gripper_open_force
+        self._apply_gripper()
+
+    def _apply_gripper(self) -> None:
+        target = 0.0 if self.gripper_closed else self.gripper_width / 2.0
+        for j in self.h.finger_joints:
+            # maxVelocity of the motor, not changeDynamics(maxJointVelocity): that one caps every
+            # joint of the multibody.
+            self.bullet.setJointMotorControl2(
+                self.h.robot,
+                j,
+                pybullet.POSITION_CONTROL,
+                targetPosition=target,
+                force=self.gripper_force,
+                maxVelocity=self.cfg.gripper_max_speed,
+            )
+
+    def apply_external_wrench(
+        self, force: Sequence[float], torque: Sequence[float] = (0, 0, 0)
+    ) -> None:
+        """A constant external wrench on the hand (at its frame origin, base frame) from now on.
+
+        For tests and experiments; (0, 0, 0) removes it.
+        """
+        self.ext_wrench_applied = np.concatenate(
+            [np.asarray(force, float), np.asarray(torque, float)]
+        )
+        self._ext_active = bool(self.ext_wrench_applied.any())
+
+    def _enter_hold(self, reason: str) -> None:
+        if not self.holding:
+            self.holding = True
+            self.target_position = self.position.copy()
+            self.target_rotation = self.rotation
+            # Hold starting from where the hand is: also restart the target filter there.
+            self.ctrl.position_d = self.position.copy()
+            self.ctrl.rotation_d = self.rotation
+        self.hold_reason = reason
+        if not self._logged_episode:
+            self._logged_episode = True
+            msg = f"sim_robot holding the current pose: {reason} (t = {self.time:.3f} s)"
+            self.events.append(msg)
+            self.on_event(msg)
+
+    # ------------------------------------------------------------------ state
+    def _read_state(self) -> None:
+        b, h = self.bullet, self.h
+        js = b.getJointStates(h.robot, self._movable)
+        self.q9 = [s[0] for s in js]
+        self.dq9 = [s[1] for s in js]
+        self.q = np.asarray(self.q9[:7])
+        self.dq = np.asarray(self.dq9[:7])
+        ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
+        self.position = np.asarray(ls[4])
+        self.quaternion = np.asarray(ls[5])
+        self.rotation = Rotation.from_quat(self.quaternion)
+        self._rot_matrix = np.asarray(b.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
+        self._com_world = np.asarray(ls[0])
+        self._ft = np.asarray(b.getJointState(h.robot, h.hand_link)[2])
+
+    def _jacobian(self) -> np.ndarray:
+        # pybullet's localPosition is relative to the link's centre of mass: the hand frame origin
+        # is at -com in the (unrotated) inertial frame.
+        lin, ang = self.bullet.calculateJacobian(
+            self.h.robot,
+            self.h.hand_link,
+            self._hand_origin_in_com,
+            self.q9,
+            self._zeros9,
+            self._zeros9,
+        )
+        return np.asarray((lin, ang)).reshape(6, -1)[:, :7]
+
+    def _estimate_wrench(self) -> None:
+        """External wrench on the hand (base frame, at the hand origin) from the hand joint's F/T sensor.
+
+        The sensor gives the wrench the arm exerts on the hand subtree (hand + fingers + anything they
+        hold), in the hand frame, its moment about the hand's centre of mass. At rest, support + gravity + external = 0, so
+        external = -support - gravity of the hand subtree (the hand's own weight removed; what the
+        fingers hold counts as external, like franka's O_F_ext_hat_K without a configured load).
+        """
+        rot = self._rot_matrix
+        f_support = rot @ self._ft[:3]
+        # pybullet reports the moment about the hand link's centre of mass: move it to the origin.
+        c = self._com_world - self.position
+        m_support = rot @ self._ft[3:] + np.array(
+            [
+                c[1] * f_support[2] - c[2] * f_support[1],
+                c[2] * f_support[0] - c[0] * f_support[2],
+                c[0] * f_support[1] - c[1] * f_support[0],
+            ]
+        )
+        g = np.array([0.0, 0.0, self.cfg.gravity])
+        f_g = self.ee_mass * g
+        # Gravity moment about the hand origin: r_com x (m g), g along z only.
+        r = rot @ self._ee_com_local
+        mgz = self.ee_mass * self.cfg.gravity
+        m_g = np.array([r[1] * mgz, -r[0] * mgz, 0.0])
+        raw = np.concatenate([-f_support - f_g, -m_support - m_g])
+        self._wrench_raw = raw
+        self.wrench = self.wrench + self._wrench_alpha * (raw - self.wrench)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics + control steps of ``time_step`` each."""
+        b, h = self.bullet, self.h
+        every = self.cfg.controller.inertia_update_steps
+        for _ in range(n):
+            if (
+                not self.holding
+                and self.command_time is not None
+                and self.time - self.command_time > self.cfg.command_timeout
+            ):
+                self._enter_hold(f"no command for more than {self.cfg.command_timeout} s")
+            jac = self._jacobian()
+            tau_gc = np.asarray(
+                b.calculateInverseDynamics(h.robot, self.q9, self.dq9, self._zeros9)[:7]
+            )
+            mass = None
+            if self.ctrl.steps % every == 0:
+                mass = np.asarray(b.calculateMassMatrix(h.robot, self.q9))[:7, :7]
+            self.ctrl.steps += 1
+            if self.ctrl.tau_prev is None:
+                self.ctrl.tau_prev = tau_gc.copy()
+            tau = self.ctrl.compute(
+                self.q,
+                self.dq,
+                self.position,
+                self.rotation,
+                jac,
+                tau_gc,
+                mass,
+                self.target_position,
+                self.target_rotation,
+                self.stiffness,
+                self.damping,
+            )
+            self.tau = tau
+            if self.ctrl.saturated.any():
+                self.saturated_steps += 1
+            b.setJointMotorControlArray(
+                h.robot, self._arm, pybullet.TORQUE_CONTROL, forces=tau.tolist()
+            )
+            if self._ext_active:
+                b.applyExternalForce(
+                    h.robot,
+                    h.hand_link,
+                    self.ext_wrench_applied[:3].tolist(),
+                    self.position.tolist(),
+                    pybullet.WORLD_FRAME,
+                )
+                b.applyExternalTorque(
+                    h.robot, h.hand_link, self.ext_wrench_applied[3:].tolist(), pybullet.WORLD_FRAME
+                )
+            b.stepSimulation()
+            self.steps += 1
+            self.time = self._t0 + self.steps * self.dt
+            self._read_state()
+            self._estimate_wrench()
+
+    # ------------------------------------------------------------------ readings
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """panda_hand in panda_link0: (position [m], quaternion x y z w)."""
+        return self.position.copy(), self.quaternion.copy()
+
+    def joint_state(self) -> JointState:
+        """Arm and finger joints: positions, velocities, efforts (arm: applied torque; fingers: motor force)."""
+        js = self.bullet.getJointStates(self.h.robot, self.h.finger_joints)
+        effort = np.concatenate([self.tau, [s[3] for s in js]])
+        return JointState(JOINT_NAMES, np.asarray(self.q9), np.asarray(self.dq9), effort)
+
+    def object_poses(self) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """((peg centre position, quaternion), (hole frame position, quaternion)), base frame."""
+        b = self.bullet
+        peg = b.getBasePositionAndOrientation(self.h.peg)
+        hole = b.getBasePositionAndOrientation(self.h.hole)
+        return (np.asarray(peg[0]), np.asarray(peg[1])), (np.asarray(hole[0]), np.asarray(hole[1]))
+
+    def peg_grasped(self) -> bool:
+        """Gripper closed and both fingers touch the peg."""
+        if not self.gripper_closed:
+            return False
+        b, h = self.bullet, self.h
+        return all(
+            len(b.getContactPoints(bodyA=h.robot, bodyB=h.peg, linkIndexA=j)) > 0
+            for j in h.finger_joints
+        )
+
+    def task_state(self) -> TaskState:
+        """Insertion depth, lateral error, grasp, success and a phase guess."""
+        (pp, pq), (hp, hq) = self.object_poses()
+        rh = Rotation.from_quat(hq)
+        rp = Rotation.from_quat(pq)
+        axis = rp.apply([0.0, 0.0, 1.0])
+        half = self.cfg.scene.peg_size[2] / 2.0
+        bottom = pp - half * axis if axis[2] >= 0 else pp + half * axis
+        local_bottom = rh.inv().apply(bottom - hp)
+        local_centre = rh.inv().apply(pp - hp)
+        lateral = float(np.hypot(local_centre[0], local_centre[1]))
+        inner = self.cfg.scene.hole_inner / 2.0
+        inside = abs(local_bottom[0]) < inner[0] and abs(local_bottom[1]) < inner[1]
+        depth = float(-local_bottom[2])
+        if not inside:
+            depth = min(depth, 0.0)
+        grasped = self.peg_grasped()
+        success = depth >= self.cfg.scene.success_depth
+        if success:
+            phase = "done"
+        elif depth > 0.0:
+            phase = "insert"
+        elif grasped and lateral < 0.03:
+            phase = "align"
+        elif grasped:
+            phase = "carry"
+        else:
+            phase = "reach"
+        return TaskState(phase, depth, lateral, grasped, bool(success))
+
+    def close(self) -> None:
+        """Disconnect the pybullet client."""
+        try:
+            self.bullet.disconnect()
+        except pybullet.error:
+            pass

@@ -1,0 +1,357 @@
+"""The teleoperation core: interface pose + interface state in, impedance command out.
+
+Maths (DESIGN.md 4-6):
+
+* Clutch. When teleoperation engages (the teleop button goes on, or the system resumes after a
+  hold), the core captures the hand pose ``H0`` and the pose it is commanding right now ``E0``.
+  While engaged the desired pose is
+
+  ``p = p_E0 + s * R_a (p_H - p_H0)``,  ``R = (R_a R_H R_H0^-1 R_a^-1) R_E0``
+
+  with ``R_a`` the rotation of human_world in the robot base (config ``alignment_rpy``) and ``s``
+  the motion-scaling factor from the slider. Right at engagement the desired pose equals the one
+  being commanded, so the robot never jumps. While holding, the last command is repeated.
+  A change of the slider re-anchors the clutch at the current target, so scaling never jumps.
+* Stiffness from the FSRs (see :mod:`teleimpedance.teleop.stiffness`), rate limited; damping
+  ``2 * 0.707 * sqrt(k)``.
+* Safety: the core holds when the device is not connected, the interface state is missing or
+  stale, teleop is off, the interface pose is missing or stale, or the tracker reports the cube
+  lost. Teleop off (the operator's clutch) holds the last command, so the command never jumps.
+  A fault (disconnected, stale, lost) stops the robot where it is: the hold pose becomes the
+  measured pose shifted by the static deflection the external force causes at the current
+  stiffness, ``p_hold = p_ee - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
+  that lags behind a moving command stops instead of running on to it, and a carried load or
+  a contact does not make it sag or jump. The command goes there at once (it moves back to
+  where the robot is, so the robot brakes instead of running on). Each transition between holding (with its reason) and
+  running is reported once in :attr:`TeleopOutput.events`. The target position is clamped to a
+  workspace box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
+
+Times are arguments (seconds, any monotonic clock: the node passes ROS time).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.teleop.config import TeleopConfig
+from teleimpedance.teleop.haptic import haptic_intensity
+from teleimpedance.teleop.stiffness import StiffnessShaper, damping_for
+
+#: Hold reasons that are faults (the robot stops where it is) rather than the operator's clutch.
+FAULTS = ("device disconnected", "interface state stale", "interface pose stale", "tracking lost")
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid pose: position [m] and orientation."""
+
+    position: np.ndarray
+    rotation: Rotation
+
+    @classmethod
+    def from_arrays(cls, position: object, quat_xyzw: object) -> Pose:
+        """Build from a position and an (x y z w) quaternion; normalises the quaternion.
+
+        Raises:
+            ValueError: wrong shapes, non-finite values or a zero quaternion.
+        """
+        p = np.asarray(position, dtype=float).reshape(-1)
+        q = np.asarray(quat_xyzw, dtype=float).reshape(-1)
+        if p.shape != (3,) or q.shape != (4,):
+            raise ValueError(f"pose needs 3 + 4 numbers, got {p.shape} and {q.shape}")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+            raise ValueError("pose has non-finite values")
+        if float(np.linalg.norm(q)) < 1e-6:
+            raise ValueError("pose has a zero quaternion")
+        return cls(p.copy(), Rotation.from_quat(q))
+
+    def quat(self) -> np.ndarray:
+        """Orientation as a unit quaternion x y z w (w >= 0)."""
+        q = self.rotation.as_quat()
+        return -q if q[3] < 0 else q
+
+
+@dataclass(frozen=True)
+class InterfaceInput:
+    """The handle's raw state (InterfaceState without header/seq/battery)."""
+
+    fsr_translational: float
+    fsr_rotational: float
+    scaling: float
+    teleop_enabled: bool
+    gripper_closed: bool
+
+
+@dataclass(frozen=True)
+class GripperOutput:
+    """A gripper command to publish: closed, width [m], force [N]."""
+
+    closed: bool
+    width: float
+    force: float
+
+
+@dataclass
+class TeleopOutput:
+    """What one :meth:`TeleopCore.step` produces.
+
+    Attributes:
+        pose: desired end-effector pose in the robot base frame.
+        stiffness: x y z [N/m], rx ry rz [Nm/rad].
+        damping: x y z [N s/m], rx ry rz [Nm s/rad].
+        holding: true when the pose is held (not following the hand).
+        reason: why it holds ("" when engaged).
+        scaling: the motion-scaling factor in use [1].
+        gripper: a gripper command when the button changed (else None).
+        events: human-readable hold/resume transitions since the last step (each once).
+    """
+
+    pose: Pose
+    stiffness: np.ndarray
+    damping: np.ndarray
+    holding: bool
+    reason: str
+    scaling: float
+    gripper: GripperOutput | None = None
+    events: list[str] = field(default_factory=list)
+
+
+class TeleopCore:
+    """Clutch, scaling, alignment, stiffness, safety and haptics, without ROS.
+
+    Feed it with the ``on_*`` methods as data arrives (with the arrival time) and call
+    :meth:`step` to get the command to publish.
+
+    Args:
+        config: the validated configuration.
+    """
+
+    def __init__(self, config: TeleopConfig) -> None:
+        self.config = config
+        self._align = Rotation.from_euler("xyz", config.alignment_rpy)
+        self._ws_min = np.asarray(config.workspace_min, dtype=float)
+        self._ws_max = np.asarray(config.workspace_max, dtype=float)
+        self._shaper = StiffnessShaper(
+            config.fsr_translational,
+            config.fsr_rotational,
+            config.stiffness_rate_translational,
+            config.stiffness_rate_rotational,
+        )
+        self._hand: Pose | None = None
+        self._t_hand = -math.inf
+        self._state: InterfaceInput | None = None
+        self._t_state = -math.inf
+        self._tracking_valid = True
+        self._t_tracking = -math.inf
+        self._connected: bool | None = None
+        self._robot: Pose | None = None
+        self._t_robot = -math.inf
+        self._force = np.zeros(3)
+        self._fault_hold: Pose | None = None
+        # Command state.
+        self._command: Pose | None = None
+        self._t_command: float | None = None
+        self._engaged = False
+        self._hand0: Pose | None = None
+        self._anchor: Pose | None = None
+        self._scale_anchor = 1.0
+        self._reason: str | None = None  # None: never stepped
+        self._gripper_sent: bool | None = None
+        self.rejected_inputs = 0
+
+    # ------------------------------------------------------------------ inputs
+    def on_interface_pose(self, t: float, pose: Pose) -> None:
+        """The tracked interface pose in human_world, arrived at time t [s]."""
+        self._hand = pose
+        self._t_hand = t
+
+    def on_interface_state(self, t: float, state: InterfaceInput) -> None:
+        """The handle's state; a non-finite slider is rejected (counted, state stays old)."""
+        if not math.isfinite(state.scaling):
+            self.rejected_inputs += 1
+            return
+        self._state = state
+        self._t_state = t
+
+    def on_tracking(self, t: float, valid: bool) -> None:
+        """The tracker's verdict for the latest camera frame."""
+        self._tracking_valid = bool(valid)
+        self._t_tracking = t
+
+    def on_connected(self, t: float, connected: bool) -> None:
+        """The bridge's view of the device connection."""
+        self._connected = bool(connected)
+
+    def on_robot_pose(self, t: float, pose: Pose) -> None:
+        """The measured end-effector pose (initialises the hold before the first command)."""
+        self._robot = pose
+        self._t_robot = t
+
+    def on_wrench(self, t: float, force: np.ndarray) -> float:
+        """The external force on the end-effector [N]; returns the haptic intensity 0..1."""
+        f = np.asarray(force, dtype=float).reshape(3)
+        if np.all(np.isfinite(f)):
+            self._force = f
+        return self.haptic(f)
+
+    def haptic(self, force: np.ndarray) -> float:
+        """Vibration intensity in 0..1 from the external force [N] on the end-effector."""
+        c = self.config
+        return haptic_intensity(force, c.haptic_deadband, c.haptic_saturation, c.haptic_gain_max)
+
+    # ------------------------------------------------------------------ helpers
+    def scaling_factor(self, slider: float) -> float:
+        """Slider 0..1 (clamped) -> factor in [scaling_min, scaling_max]."""
+        c = self.config
+        u = min(1.0, max(0.0, float(slider))) if math.isfinite(slider) else 0.0
+        return c.scaling_min + (c.scaling_max - c.scaling_min) * u
+
+    def _state_fresh(self, t: float) -> bool:
+        return self._state is not None and t - self._t_state <= self.config.state_timeout
+
+    def hold_reason(self, t: float) -> str:
+        """Why the core would hold at time t ("" when it may follow the hand)."""
+        c = self.config
+        if c.require_connected and self._connected is not True:
+            return "device disconnected" if self._connected is False else "device not connected yet"
+        if self._state is None:
+            return "no interface state yet"
+        if t - self._t_state > c.state_timeout:
+            return "interface state stale"
+        if not self._state.teleop_enabled:
+            return "teleop off"
+        if self._hand is None:
+            return "no interface pose yet"
+        if not self._tracking_valid and self._t_tracking >= self._t_hand:
+            return "tracking lost"
+        if t - self._t_hand > c.pose_timeout:
+            return "interface pose stale"
+        return ""
+
+    def _map(self, hand: Pose, hand0: Pose, anchor: Pose, scale: float) -> Pose:
+        d = hand.position - hand0.position
+        position = anchor.position + scale * self._align.apply(d)
+        rel = hand.rotation * hand0.rotation.inv()
+        if self.config.scale_rotation:
+            rel = Rotation.from_rotvec(scale * rel.as_rotvec())
+        rel_base = self._align * rel * self._align.inv()
+        return Pose(position, rel_base * anchor.rotation)
+
+    def _limit(self, target: Pose, dt: float, clamp: bool, speed: bool = True) -> Pose:
+        assert self._command is not None
+        c = self.config
+        if not speed:
+            return target
+        position = target.position
+        if clamp:
+            position = np.clip(position, self._ws_min, self._ws_max)
+        delta = position - self._command.position
+        dist = float(np.linalg.norm(delta))
+        max_step = c.max_speed * dt
+        if dist > max_step:
+            delta = delta * (max_step / dist)
+        rel = (target.rotation * self._command.rotation.inv()).as_rotvec()
+        angle = float(np.linalg.norm(rel))
+        max_angle = c.max_angular_speed * dt
+        if angle > max_angle:
+            rel = rel * (max_angle / angle)
+        return Pose(
+            self._command.position + delta, Rotation.from_rotvec(rel) * self._command.rotation
+        )
+
+    def _stop_pose(self, t: float, stiffness: np.ndarray) -> Pose:
+        """Where to hold after a fault: the measured pose minus the static deflection."""
+        assert self._command is not None
+        c = self.config
+        if self._robot is None or t - self._t_robot > c.robot_timeout:
+            return self._command
+        k = np.maximum(stiffness[:3], 1e-6)
+        offset = np.clip(-self._force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
+        return Pose(self._robot.position + offset, self._robot.rotation)
+
+    # ------------------------------------------------------------------ step
+    def step(self, t: float) -> TeleopOutput | None:
+        """Compute the command at time t [s].
+
+        Returns:
+            The command to publish, or None while there is nothing safe to command yet (no
+            measured robot pose to hold).
+        """
+        c = self.config
+        if self._command is None:
+            if self._robot is None or t - self._t_robot > c.robot_timeout:
+                return None
+            self._command = self._robot
+            self._t_command = t
+        assert self._t_command is not None
+        events: list[str] = []
+        reason = self.hold_reason(t)
+        if reason != self._reason:
+            if reason:
+                events.append(f"hold: {reason}")
+            else:
+                events.append("resume: following the interface")
+            self._reason = reason
+
+        fresh = self._state_fresh(t) and (not c.require_connected or self._connected is True)
+        gripper: GripperOutput | None = None
+        state = self._state
+        if fresh and state is not None:
+            self._shaper.set_fsr(state.fsr_translational, state.fsr_rotational)
+            if state.gripper_closed != self._gripper_sent:
+                self._gripper_sent = state.gripper_closed
+                gripper = GripperOutput(
+                    state.gripper_closed,
+                    0.0 if state.gripper_closed else c.gripper_open_width,
+                    c.gripper_force,
+                )
+        stiffness = self._shaper.update(t)
+        scale = self.scaling_factor(state.scaling) if state is not None else c.scaling_min
+
+        dt = max(0.0, t - self._t_command)
+        if reason in FAULTS:
+            self._engaged = False
+            if self._fault_hold is None:
+                self._fault_hold = self._stop_pose(t, stiffness)
+            target = self._fault_hold
+        elif reason:
+            self._engaged = False
+            self._fault_hold = None
+            target = self._command
+        else:
+            assert self._hand is not None
+            self._fault_hold = None
+            if not self._engaged:
+                self._hand0 = self._hand
+                self._anchor = self._command
+                self._scale_anchor = scale
+                self._engaged = True
+            assert self._hand0 is not None and self._anchor is not None
+            if abs(scale - self._scale_anchor) > 1e-9:
+                # Re-anchor at the current target so a slider move never jumps.
+                here = self._map(self._hand, self._hand0, self._anchor, self._scale_anchor)
+                self._hand0, self._anchor, self._scale_anchor = self._hand, here, scale
+            target = self._map(self._hand, self._hand0, self._anchor, scale)
+        # A fault stop goes straight to the stop pose (behind the moving command, where the robot
+        # is), so the robot brakes at once; everything else is speed limited.
+        self._command = self._limit(target, dt, clamp=not reason, speed=reason not in FAULTS)
+        self._t_command = max(self._t_command, t)
+        return TeleopOutput(
+            pose=self._command,
+            stiffness=stiffness,
+            damping=damping_for(stiffness, c.damping_ratio),
+            holding=bool(reason),
+            reason=reason,
+            scaling=scale,
+            gripper=gripper,
+            events=events,
+        )
+
+    @property
+    def engaged(self) -> bool:
+        """True while the command follows the hand."""
+        return self._engaged

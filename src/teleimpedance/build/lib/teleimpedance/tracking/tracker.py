@@ -1,0 +1,823 @@
+"""The cube tracker: marker detection, per-marker IPPE, the paper's fusion and the rigid fusion.
+
+``paper`` (the paper's Section III-B.1): each marker's pose from IPPE (the lower-error solution),
+T^i_WhI = T_WhC T_CAi T_AiI, weight alpha_i = cos(theta_i) (theta_i the angle between p_CAi and
+-z_Ai), markers with alpha_i > alpha_thr kept, then normalised weights, the weighted mean of the
+positions and the weighted rotation mean (the paper's sum of alpha_i T^i is no rigid transform).
+No gating, no filtering.
+
+``rigid`` (the default): all visible corners as one rigid body. Candidates are both IPPE solutions
+of every detected marker (moved to the interface frame) plus the last accepted pose; the best few
+distinct ones are refined by Levenberg-Marquardt over all corners. Ties in reprojection error (the
+planar pose ambiguity of a single face) are broken by visibility (a candidate that predicts a face
+in clear view that was not detected, or a detected face seen from behind, loses) and then by
+closeness to the last pose. A marker that does not fit the others is dropped (outlier). The result
+is gated against the last accepted pose, and filtered (constant-velocity Kalman or One Euro).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from teleimpedance.tracking.cube import CubeModel
+from teleimpedance.tracking.edges import refine_markers_by_edges
+from teleimpedance.tracking.filters import PoseFilter, make_filter
+from teleimpedance.tracking.geometry import (
+    invert_T,
+    make_T,
+    pose_error,
+    rvec_tvec_from_T,
+    transforms_from_rvecs_tvecs,
+)
+from teleimpedance.tracking.pnp import (
+    MAX_ITERATIONS,
+    candidate_rms,
+    refine_pose,
+    squared_residuals,
+    undistort_points,
+)
+
+PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
+_IDENTITY = np.eye(4)
+_IDENTITY.setflags(write=False)
+
+_REFINEMENTS = {
+    "none": cv2.aruco.CORNER_REFINE_NONE,
+    "subpix": cv2.aruco.CORNER_REFINE_SUBPIX,
+    "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
+    "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
+}
+
+
+@dataclass(frozen=True)
+class DetectorSettings:
+    """ArUco detector parameters that matter here.
+
+    Attributes:
+        corner_refinement: ``none``, ``subpix``, ``contour`` or ``apriltag``.
+        subpix_window: half window of the sub-pixel refinement [px].
+        aruco3: use the ArUco3 fast mode (detection on a downscaled image).
+        min_marker_length_ratio: ArUco3: smallest marker side as a fraction of the image side.
+    """
+
+    corner_refinement: str = "subpix"
+    subpix_window: int = 4
+    aruco3: bool = False
+    min_marker_length_ratio: float = 0.04
+
+    def __post_init__(self) -> None:
+        if self.corner_refinement not in _REFINEMENTS:
+            raise ValueError(
+                f"corner_refinement must be one of {sorted(_REFINEMENTS)}, got "
+                f"{self.corner_refinement!r}"
+            )
+
+
+def make_detector(
+    cube: CubeModel, settings: DetectorSettings | None = None
+) -> cv2.aruco.ArucoDetector:
+    """An ``ArucoDetector`` for the cube's dictionary with ``settings``."""
+    s = settings or DetectorSettings()
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = _REFINEMENTS[s.corner_refinement]
+    params.cornerRefinementWinSize = int(s.subpix_window)
+    params.useAruco3Detection = bool(s.aruco3)
+    if s.aruco3:
+        params.minMarkerLengthRatioOriginalImg = float(s.min_marker_length_ratio)
+        params.minSideLengthCanonicalImg = 16
+    return cv2.aruco.ArucoDetector(cube.aruco_dictionary(), params)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected marker: id and its four corners in the image, OpenCV order, (4, 2) [px]."""
+
+    marker_id: int
+    corners: np.ndarray
+
+
+def detect_markers(
+    detector: cv2.aruco.ArucoDetector, gray: np.ndarray, cube: CubeModel
+) -> tuple[list[Detection], int]:
+    """Detect the cube's markers.
+
+    Returns:
+        The detections of cube ids (one per id: the largest if an id is seen twice) and the number
+        of markers of any id found in the image.
+    """
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None or len(ids) == 0:
+        return [], 0
+    # One conversion for all markers; contour areas only when an id is seen twice.
+    all_c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    best: dict[int, Detection] = {}
+    for k, marker_id in enumerate(ids.ravel().tolist()):
+        if cube.face(marker_id) is None:
+            continue
+        det = Detection(marker_id, all_c[k])
+        old = best.get(marker_id)
+        if old is None or cv2.contourArea(det.corners.astype(np.float32)) > cv2.contourArea(
+            old.corners.astype(np.float32)
+        ):
+            best[marker_id] = det
+    return [best[i] for i in sorted(best)], len(ids)
+
+
+@dataclass(frozen=True)
+class MarkerPose:
+    """Per-marker IPPE result.
+
+    Attributes:
+        marker_id: the marker.
+        solutions: both IPPE poses T_CA (4x4), lower reprojection error first.
+        errors: their RMS reprojection errors [px].
+        alpha: the paper's weight cos(theta) of the first solution [1].
+    """
+
+    marker_id: int
+    solutions: tuple[np.ndarray, ...]
+    errors: tuple[float, ...]
+    alpha: float
+
+    @property
+    def T_CA(self) -> np.ndarray:
+        return self.solutions[0]
+
+
+def marker_alpha(T_CA: np.ndarray) -> float:
+    """The paper's alpha = cos(theta): cosine between p_CA and -z_A (z_A = third column of R_CA)."""
+    p = T_CA[:3, 3]
+    ez = T_CA[:3, 2]
+    return float(-(ez @ p) / math.sqrt(float(ez @ ez) * float(p @ p)))
+
+
+def ippe_marker_poses(
+    detections: list[Detection], cube: CubeModel, K: np.ndarray, D: np.ndarray
+) -> list[MarkerPose]:
+    """Both IPPE_SQUARE solutions of every detected marker."""
+    obj = cube.marker_corners()
+    found: list[tuple[int, list[float]]] = []
+    rvecs, tvecs = [], []
+    for det in detections:
+        n, rv, tv, errs = cv2.solvePnPGeneric(
+            obj, det.corners, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
+        )
+        if n == 0:
+            continue
+        errors = np.ravel(errs).tolist() if errs is not None else [0.0] * n
+        order = sorted(range(n), key=errors.__getitem__)  # stable, like argsort on 1-2 items
+        found.append((det.marker_id, [errors[i] for i in order]))
+        rvecs.extend(rv[i] for i in order)
+        tvecs.extend(tv[i] for i in order)
+    if not found:
+        return []
+    # All solutions converted at once, and every marker's alpha from its first one.
+    Ts = transforms_from_rvecs_tvecs(np.array(rvecs), np.array(tvecs))
+    out, k = [], 0
+    for marker_id, errors in found:
+        n = len(errors)
+        out.append(MarkerPose(marker_id, tuple(Ts[k : k + n]), tuple(errors), marker_alpha(Ts[k])))
+        k += n
+    return out
+
+
+@dataclass(frozen=True)
+class PaperFusion:
+    """Result of the paper's fusion: T_WhI, the kept ids and their normalised weights."""
+
+    T_WhI: np.ndarray
+    marker_ids: list[int]
+    weights: list[float]
+
+
+def fuse_paper(
+    marker_poses: list[MarkerPose],
+    cube: CubeModel,
+    T_WhC: np.ndarray,
+    alpha_threshold: float = PAPER_ALPHA_THRESHOLD,
+) -> PaperFusion | None:
+    """The paper's fusion (eqs. 1-3) with normalised weights and a proper rotation mean.
+
+    Returns:
+        None when no marker has alpha > alpha_threshold.
+    """
+    kept = [m for m in marker_poses if m.alpha > alpha_threshold]
+    if not kept:
+        return None
+    alphas = np.array([m.alpha for m in kept])
+    w = alphas / alphas.sum()
+    Ts = [T_WhC @ m.T_CA @ cube.face(m.marker_id).T_AI for m in kept]  # type: ignore[union-attr]
+    p = np.sum([wi * T[:3, 3] for wi, T in zip(w, Ts, strict=True)], axis=0)
+    R = Rotation.from_matrix(np.array([T[:3, :3] for T in Ts])).mean(weights=w)
+    return PaperFusion(make_T(R, p), [m.marker_id for m in kept], [float(x) for x in w])
+
+
+@dataclass(frozen=True)
+class RigidSettings:
+    """Rigid-body solver settings.
+
+    Attributes:
+        max_candidates: distinct candidates refined by LM [1].
+        refine_ratio: only candidates with an initial RMS error <= ratio * best + refine_px are
+            refined (the others are clearly wrong) [1].
+        refine_px: see refine_ratio [px].
+        ambiguity_ratio: candidates with RMS error <= ratio * best + ambiguity_px tie [1].
+        ambiguity_px: see ambiguity_ratio [px].
+        visibility_alpha: a face with cos(view angle) above this, inside the image, should be
+            detected; a candidate predicting such an undetected face is less likely [1].
+        marker_outlier_px: a marker whose corners miss the joint pose by more (RMS) is dropped [px].
+        min_alpha: a marker seen more edge-on than this (cos of the angle between the view ray
+            and its normal, under the joint pose) is dropped when better ones are seen: the corners
+            of a sliver are ill-defined along its edges [1].
+        max_marker_error: a marker whose own IPPE fit leaves a larger RMS error is no image of a
+            square (a corner merged with the background) and is dropped [px].
+        track_px: while tracking (a pose in the last ``filter_reset_gap``), the last pose refined
+            over all corners is kept when every marker fits it within this RMS; otherwise (and
+            at acquisition) the full candidate search runs [px]; 0 = always the full search.
+    """
+
+    max_candidates: int = 3
+    refine_ratio: float = 3.0
+    refine_px: float = 2.0
+    ambiguity_ratio: float = 1.5
+    ambiguity_px: float = 0.3
+    visibility_alpha: float = 0.45
+    marker_outlier_px: float = 3.0
+    min_alpha: float = 0.3
+    max_marker_error: float = 1.5
+    track_px: float = 1.0
+
+
+@dataclass(frozen=True)
+class RigidSolution:
+    """T_CI, its RMS reprojection error [px], the markers used, and whether a single-face
+    ambiguity was left unresolved; ``sq_residuals``: squared reprojection error of every used
+    corner, marker by marker [px^2] (None when not computed)."""
+
+    T_CI: np.ndarray
+    rms: float
+    marker_ids: list[int]
+    ambiguous: bool
+    sq_residuals: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+
+def _project(obj_I: np.ndarray, T_CI: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
+    rvec, tvec = rvec_tvec_from_T(T_CI)
+    pts, _ = cv2.projectPoints(obj_I, rvec, tvec, K, D)
+    return pts.reshape(-1, 2)
+
+
+def _rms(
+    obj_I: np.ndarray, img: np.ndarray, T_CI: np.ndarray, K: np.ndarray, D: np.ndarray
+) -> float:
+    if T_CI[2, 3] <= 0:
+        return math.inf
+    d = _project(obj_I, T_CI, K, D) - img
+    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+
+
+def _score_candidates(
+    obj_I: np.ndarray, pix: np.ndarray, cands: np.ndarray, K: np.ndarray
+) -> list[tuple[float, int]]:
+    """(RMS reprojection error [px], index) of every candidate (C, 4, 4), best first, for the
+    undistorted image points ``pix``."""
+    if len(cands) == 0:
+        return []
+    rms = candidate_rms(obj_I, pix, K, cands)
+    order = np.argsort(rms, kind="stable")
+    return [(float(rms[k]), int(k)) for k in order.tolist()]
+
+
+def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
+    dp, dr = pose_error(A, B)
+    return dp < max_dp and dr < max_dr_deg
+
+
+class RigidSolver:
+    """One PnP over all visible corners of the cube (see the module docstring)."""
+
+    def __init__(self, cube: CubeModel, settings: RigidSettings | None = None) -> None:
+        self.cube = cube
+        self.settings = settings or RigidSettings()
+        self._corners_I = {i: cube.corners_in_interface(i) for i in cube.ids}
+        self._T_AI = {f.marker_id: f.T_AI for f in cube.faces}
+        self._marker_corners_A = cube.marker_corners()
+        self._face_ids = [f.marker_id for f in cube.faces]
+        self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
+        self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
+        self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
+        self._face_geom = {
+            f.marker_id: (*f.T_IA[:3, 3].tolist(), *f.T_IA[:3, 2].tolist()) for f in cube.faces
+        }
+
+    def _object_points(self, ids: tuple[int, ...]) -> np.ndarray:
+        """The corners of the markers ``ids`` in the interface frame, stacked, (4 N, 3) [m]
+        (cached per id combination: the same few recur frame after frame)."""
+        obj = self._obj_cache.get(ids)
+        if obj is None:
+            obj = np.concatenate([self._corners_I[i] for i in ids])
+            obj.setflags(write=False)
+            self._obj_cache[ids] = obj
+        return obj
+
+    def face_alpha_list(self, T_CI: np.ndarray, ids: list[int]) -> list[float]:
+        """:meth:`face_alphas` of the faces ``ids`` as a list, in plain float arithmetic (the
+        per-frame path: for the 1-3 faces in view numpy's per-call cost is larger than the
+        arithmetic; same values to a few ulp)."""
+        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_CI[:3].tolist()
+        out = []
+        for i in ids:
+            cx, cy, cz, nx, ny, nz = self._face_geom[i]
+            x = r00 * cx + r01 * cy + r02 * cz + tx
+            y = r10 * cx + r11 * cy + r12 * cz + ty
+            z = r20 * cx + r21 * cy + r22 * cz + tz
+            dot = (
+                (r00 * nx + r01 * ny + r02 * nz) * x
+                + (r10 * nx + r11 * ny + r12 * nz) * y
+                + (r20 * nx + r21 * ny + r22 * nz) * z
+            )
+            out.append(-dot / math.sqrt(x * x + y * y + z * z))
+        return out
+
+    def face_alphas(self, T_CI: np.ndarray, ids: list[int] | None = None) -> np.ndarray:
+        """alpha = cos(view angle) of the faces ``ids`` (all faces, cube order, when None) under
+        the pose T_CI: the cosine between the view ray to the face centre and -normal [1]."""
+        if ids is not None:
+            return np.array(self.face_alpha_list(T_CI, ids))
+        R = T_CI[:3, :3]
+        c = self._centres_I @ R.T + T_CI[:3, 3]
+        n = self._normals_I @ R.T
+        return -(n * c).sum(axis=1) / np.sqrt((c * c).sum(axis=1))
+
+    def _visibility_mismatch(
+        self, T_CI: np.ndarray, detected: set[int], K: np.ndarray, size: tuple[int, int]
+    ) -> int:
+        bad = 0
+        w, h = size
+        alphas = self.face_alphas(T_CI)
+        centres = self._centres_I @ T_CI[:3, :3].T + T_CI[:3, 3]
+        for marker_id, alpha, c in zip(self._face_ids, alphas, centres, strict=True):
+            if marker_id in detected:
+                if alpha <= 0.0:
+                    bad += 10  # seen from behind: impossible
+            elif alpha > self.settings.visibility_alpha and c[2] > 0:
+                u = K[0, 0] * c[0] / c[2] + K[0, 2]
+                v = K[1, 1] * c[1] / c[2] + K[1, 2]
+                if 0 <= u < w and 0 <= v < h:
+                    bad += 1
+        return bad
+
+    def solve(
+        self,
+        detections: list[Detection],
+        marker_poses: list[MarkerPose],
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        prior_T_CI: np.ndarray | None = None,
+    ) -> RigidSolution | None:
+        """The cube's pose T_CI from all detections, or None when nothing fits."""
+        bad = {m.marker_id for m in marker_poses if m.errors[0] > self.settings.max_marker_error}
+        detections = [d for d in detections if d.marker_id not in bad]
+        marker_poses = [m for m in marker_poses if m.marker_id not in bad]
+        if not detections:
+            return None
+        used = [d.marker_id for d in detections]
+        # Undistorted once: candidates are scored and refined in the pinhole image.
+        pix_all = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
+        by_id = {d.marker_id: pix_all[4 * k : 4 * k + 4] for k, d in enumerate(detections)}
+        # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
+        good = [m.marker_id for m in marker_poses if m.alpha >= self.settings.min_alpha]
+        if good and len(good) < len(used):
+            used = [i for i in used if i in good]
+        # Every IPPE solution moved to the interface frame (one batched product), and the prior.
+        T_CA = [T for m in marker_poses for T in m.solutions]
+        T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
+        if prior_T_CI is not None:
+            T_CA.append(prior_T_CI)
+            T_AI.append(_IDENTITY)
+        cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
+        best = None
+        for _ in range(3):  # further passes only after dropping a marker
+            obj = np.concatenate([self._corners_I[i] for i in used])
+            pix = np.concatenate([by_id[i] for i in used])
+            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI)
+            if best is None or len(used) < 2:
+                return best
+            alphas = self.face_alphas(best.T_CI, used)
+            keep = alphas >= self.settings.min_alpha
+            if not keep.all() and keep.any():
+                used = [i for i, k in zip(used, keep, strict=True) if k]
+                cands = np.concatenate([best.T_CI[None], cands])
+                continue
+            sq = best.sq_residuals
+            if sq is None:
+                sq = squared_residuals(obj, pix, K, best.T_CI)
+            per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
+            worst = int(np.argmax(per_marker))
+            if per_marker[worst] <= self.settings.marker_outlier_px:
+                return best
+            used = [i for k, i in enumerate(used) if k != worst]
+            cands = np.concatenate([best.T_CI[None], cands])
+        return best
+
+    def track(
+        self,
+        detections: list[Detection],
+        K: np.ndarray,
+        D: np.ndarray,
+        prior_T_CI: np.ndarray,
+    ) -> RigidSolution | None:
+        """Fast path while tracking: refine the last pose over all corners, no IPPE.
+
+        Returns None (use :meth:`solve`) unless the refined pose fits every used marker within
+        ``track_px`` RMS; markers seen edge-on under the last pose stay out as in :meth:`solve`.
+        With a single usable marker (one square has two poses that fit it, the planar
+        ambiguity) the refined pose must also tie with the better of the marker's two IPPE poses
+        (``ambiguity_ratio``, ``ambiguity_px``); otherwise refining the last pose would keep a
+        wrong one for as long as it still fits within ``track_px``.
+        """
+        s = self.settings
+        ids = [d.marker_id for d in detections]
+        keep = [a >= s.min_alpha for a in self.face_alpha_list(prior_T_CI, ids)]
+        if not any(keep):
+            return None
+        used = [i for i, k in zip(ids, keep, strict=True) if k]
+        obj = self._object_points(tuple(used))
+        img = np.concatenate([d.corners for d, k in zip(detections, keep, strict=True) if k])
+        T, sq = refine_pose(obj, undistort_points(img, K, D), K, prior_T_CI, MAX_ITERATIONS)
+        if T[2, 3] <= 0 or not math.isfinite(sq[0]):
+            return None
+        # Every marker's mean squared error within track_px^2 (no square roots, no np.mean).
+        if float(sq.reshape(-1, 4).sum(axis=1).max()) > 4.0 * s.track_px * s.track_px:
+            return None
+        rms = math.sqrt(float(sq.sum()) / len(sq))
+        if len(used) == 1:
+            n, _, _, errs = cv2.solvePnPGeneric(
+                self._marker_corners_A, img, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
+            )
+            if n == 0 or errs is None:
+                return None
+            if rms > float(np.min(errs)) * s.ambiguity_ratio + s.ambiguity_px:
+                return None
+        return RigidSolution(T, rms, sorted(used), False, sq)
+
+    def _best(
+        self,
+        obj: np.ndarray,
+        pix: np.ndarray,
+        cands: np.ndarray,
+        K: np.ndarray,
+        detected: set[int],
+        image_size: tuple[int, int],
+        prior: np.ndarray | None,
+    ) -> RigidSolution | None:
+        s = self.settings
+        scored = _score_candidates(obj, pix, cands, K)
+        picked: list[np.ndarray] = []
+        worth = scored[0][0] * s.refine_ratio + s.refine_px if scored else math.inf
+        for err, k in scored:
+            if not math.isfinite(err) or err > worth:
+                break
+            T = cands[k]
+            if any(_same_pose(T, P, 0.01, 5.0) for P in picked):
+                continue
+            picked.append(T)
+            if len(picked) >= s.max_candidates:
+                break
+        refined: list[tuple[float, np.ndarray, np.ndarray]] = []  # (RMS, T_CI, sq. residuals)
+        for T in picked:
+            T_ref, sq = refine_pose(obj, pix, K, T, MAX_ITERATIONS)
+            if T_ref[2, 3] <= 0:
+                continue
+            err = math.sqrt(float(sq.sum()) / len(sq))
+            # Two starts that converged to the same pose are one candidate, not a tie.
+            if math.isfinite(err) and not any(_same_pose(T_ref, r[1], 1e-3, 1.0) for r in refined):
+                refined.append((err, T_ref, sq))
+        if not refined:
+            return None
+        refined.sort(key=lambda r: r[0])
+        best_err = refined[0][0]
+        ties = [r for r in refined if r[0] <= best_err * s.ambiguity_ratio + s.ambiguity_px]
+        ids = sorted(detected)
+        if len(ties) == 1:
+            return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
+
+        def key(r: tuple[float, np.ndarray, np.ndarray]) -> tuple[int, float, float]:
+            mismatch = self._visibility_mismatch(r[1], detected, K, image_size)
+            closeness = pose_error(r[1], prior)[1] if prior is not None else 0.0
+            return mismatch, closeness, r[0]
+
+        keys = [key(r) for r in ties]
+        order = sorted(range(len(ties)), key=lambda i: keys[i])
+        first, second = keys[order[0]], keys[order[1]]
+        ambiguous = first[0] == second[0] and prior is None
+        err, T, sq = ties[order[0]]
+        return RigidSolution(T, err, ids, ambiguous, sq)
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker settings (see ``config/aruco_tracker.yaml`` for the node's copy).
+
+    Attributes:
+        fusion: ``rigid`` (default) or ``paper``.
+        alpha_threshold: paper: keep markers with alpha_i above this [1] (cos 50 deg).
+        edge_refinement: rigid: refine the corners by line fits to the marker edges
+            (:mod:`teleimpedance.tracking.edges`); the paper fusion keeps the detector's corners.
+        max_reprojection_error: rigid: reject a pose whose RMS reprojection error is above [px].
+        reject_ambiguous: rigid: no pose for an unresolved single-face ambiguity with no history.
+        gate_translation: rigid: largest jump from the last accepted pose, plus speed * dt [m].
+        gate_speed: rigid: largest believable hand speed for the gate [m/s].
+        gate_rotation_deg: rigid: largest rotation jump, plus angular speed * dt [deg].
+        gate_angular_speed_deg: rigid: largest believable angular speed [deg/s].
+        gate_timeout: rigid: after this long with no accepted pose the gate opens [s].
+        gate_reacquire_frames: rigid: this many consecutive gated frames that agree with each
+            other are accepted as the new pose [1].
+        filter: rigid: ``kalman``, ``one_euro`` or ``none``.
+        filter_reset_gap: rigid: a gap between accepted poses longer than this resets the filter,
+            so a re-acquired pose is not blended with a stale one [s].
+        prior_memory: rigid: how long the last pose helps to resolve ambiguities [s].
+    """
+
+    fusion: str = "rigid"
+    alpha_threshold: float = PAPER_ALPHA_THRESHOLD
+    edge_refinement: bool = True
+    max_reprojection_error: float = 4.0
+    reject_ambiguous: bool = False
+    gate_translation: float = 0.05
+    gate_speed: float = 3.0
+    gate_rotation_deg: float = 30.0
+    gate_angular_speed_deg: float = 720.0
+    gate_timeout: float = 0.5
+    gate_reacquire_frames: int = 5
+    filter: str = "kalman"
+    filter_reset_gap: float = 0.3
+    prior_memory: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.fusion not in ("rigid", "paper"):
+            raise ValueError(f"fusion must be 'rigid' or 'paper', got {self.fusion!r}")
+        if self.filter not in ("kalman", "one_euro", "none"):
+            raise ValueError(f"filter must be kalman, one_euro or none, got {self.filter!r}")
+        if not 0.0 <= self.alpha_threshold < 1.0:
+            raise ValueError(f"alpha_threshold must be in [0, 1), got {self.alpha_threshold}")
+
+
+@dataclass
+class TrackResult:
+    """One frame's result.
+
+    Attributes:
+        valid: a pose was produced this frame.
+        T_WhI: the (filtered) interface pose in human_world, None when not valid.
+        T_WhI_raw: the unfiltered pose, None when not valid.
+        markers_detected: cube markers found in the image.
+        marker_ids: the markers that entered the pose.
+        weights: their normalised weights (paper: alpha_i; rigid: alpha_i of the final pose).
+        reprojection_error: RMS reprojection error of the used corners [px].
+        reason: why the frame is not valid ("" when valid).
+        ambiguous: a single-face ambiguity was left unresolved.
+        detections: the cube's detected markers (for drawing).
+        processing_time: wall time of :meth:`CubeTracker.process` [s].
+    """
+
+    valid: bool
+    T_WhI: np.ndarray | None = None
+    T_WhI_raw: np.ndarray | None = None
+    markers_detected: int = 0
+    marker_ids: list[int] = field(default_factory=list)
+    weights: list[float] = field(default_factory=list)
+    reprojection_error: float = 0.0
+    reason: str = ""
+    ambiguous: bool = False
+    detections: list[Detection] = field(default_factory=list)
+    processing_time: float = 0.0
+
+
+class CubeTracker:
+    """Tracks the cube frame by frame.
+
+    Args:
+        cube: the cube.
+        T_WhC: pose of the camera optical frame in human_world (extrinsic calibration).
+        config: tracker settings.
+        detector: detector settings.
+        rigid: rigid solver settings.
+    """
+
+    def __init__(
+        self,
+        cube: CubeModel,
+        T_WhC: np.ndarray,
+        config: TrackerConfig | None = None,
+        detector: DetectorSettings | None = None,
+        rigid: RigidSettings | None = None,
+        filter_params: dict[str, float] | None = None,
+    ) -> None:
+        self.cube = cube
+        self.T_WhC = np.asarray(T_WhC, dtype=float)
+        self.T_CWh = invert_T(self.T_WhC)
+        self.config = config or TrackerConfig()
+        self.detector = make_detector(cube, detector)
+        self.solver = RigidSolver(cube, rigid)
+        self.filter: PoseFilter = make_filter(self.config.filter, **(filter_params or {}))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (last pose, gate and filter state)."""
+        self._last_T_WhI: np.ndarray | None = None
+        self._last_t: float | None = None
+        self._gated: list[np.ndarray] = []
+        self.filter.reset()
+
+    def process(self, image: np.ndarray, K: np.ndarray, D: np.ndarray, t: float) -> TrackResult:
+        """Track the cube in one image.
+
+        Args:
+            image: grey (H x W) or BGR (H x W x 3) uint8 image.
+            K: 3x3 intrinsics [px].
+            D: distortion coefficients (OpenCV order; empty or zeros for none).
+            t: the image's time [s].
+        """
+        start = time.perf_counter()
+        gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        K = np.asarray(K, dtype=np.float64).reshape(3, 3)
+        D = np.asarray(D, dtype=np.float64).ravel()
+        detections, _ = detect_markers(self.detector, gray, self.cube)
+        if self.config.edge_refinement and self.config.fusion == "rigid":
+            if detections:
+                refined = refine_markers_by_edges(gray, np.array([d.corners for d in detections]))
+                detections = [
+                    Detection(d.marker_id, c) for d, c in zip(detections, refined, strict=True)
+                ]
+        result = self._fuse(detections, K, D, (gray.shape[1], gray.shape[0]), t)
+        result.detections = detections
+        result.markers_detected = len(detections)
+        result.processing_time = time.perf_counter() - start
+        return result
+
+    def process_detections(
+        self,
+        detections: list[Detection],
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        t: float,
+    ) -> TrackResult:
+        """Like :meth:`process`, from detections (no image)."""
+        result = self._fuse(detections, K, D, image_size, t)
+        result.detections = detections
+        result.markers_detected = len(detections)
+        return result
+
+    def _fuse(
+        self,
+        detections: list[Detection],
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        t: float,
+    ) -> TrackResult:
+        if not detections:
+            return TrackResult(False, reason="no markers")
+        if self.config.fusion == "rigid":
+            return self._fuse_rigid(detections, None, K, D, image_size, t)
+        poses = ippe_marker_poses(detections, self.cube, K, D)
+        if self.config.fusion == "paper":
+            fused = fuse_paper(poses, self.cube, self.T_WhC, self.config.alpha_threshold)
+            if fused is None:
+                return TrackResult(False, reason="no marker above the alpha threshold")
+            T_CI = self.T_CWh @ fused.T_WhI
+            used = [d for d in detections if d.marker_id in fused.marker_ids]
+            err = self._rms_of(used, T_CI, K, D)
+            return TrackResult(
+                True,
+                fused.T_WhI,
+                fused.T_WhI,
+                marker_ids=fused.marker_ids,
+                weights=fused.weights,
+                reprojection_error=err,
+            )
+        return self._fuse_rigid(detections, poses, K, D, image_size, t)
+
+    def _rms_of(
+        self, dets: list[Detection], T_CI: np.ndarray, K: np.ndarray, D: np.ndarray
+    ) -> float:
+        if not dets:
+            return 0.0
+        obj = np.concatenate([self.cube.corners_in_interface(d.marker_id) for d in dets])
+        img = np.concatenate([d.corners for d in dets])
+        return _rms(obj, img, T_CI, K, D)
+
+    def _fuse_rigid(
+        self,
+        detections: list[Detection],
+        poses: list[MarkerPose] | None,
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        t: float,
+    ) -> TrackResult:
+        c = self.config
+        recent = self._last_t is not None and t - self._last_t <= c.prior_memory
+        prior = self.T_CWh @ self._last_T_WhI if recent and self._last_T_WhI is not None else None
+        sol = None
+        tracking = self._last_t is not None and 0 <= t - self._last_t <= c.filter_reset_gap
+        if prior is not None and tracking and self.solver.settings.track_px > 0:
+            sol = self.solver.track(detections, K, D, prior)
+        if sol is None:
+            if poses is None:
+                poses = ippe_marker_poses(detections, self.cube, K, D)
+            sol = self.solver.solve(detections, poses, K, D, image_size, prior)
+        if sol is None:
+            return TrackResult(False, reason="no consistent pose")
+        if sol.rms > c.max_reprojection_error:
+            return TrackResult(
+                False, reason=f"reprojection error {sol.rms:.1f} px", reprojection_error=sol.rms
+            )
+        if sol.ambiguous and c.reject_ambiguous:
+            return TrackResult(False, reason="ambiguous single face", ambiguous=True)
+        T_WhI = self.T_WhC @ sol.T_CI
+        if not self._gate(T_WhI, t):
+            return TrackResult(
+                False, reason="gated: jump from the last pose", reprojection_error=sol.rms
+            )
+        if self._last_t is not None and t - self._last_t > c.filter_reset_gap:
+            self.filter.reset()
+        self._last_T_WhI, self._last_t = T_WhI, t
+        alphas = [max(a, 0.0) for a in self.solver.face_alpha_list(sol.T_CI, sol.marker_ids)]
+        total = sum(alphas)
+        weights = [a / total for a in alphas] if total > 0 else [1 / len(alphas)] * len(alphas)
+        return TrackResult(
+            True,
+            self.filter.update(T_WhI, t),
+            T_WhI,
+            marker_ids=sol.marker_ids,
+            weights=weights,
+            reprojection_error=sol.rms,
+            ambiguous=sol.ambiguous,
+        )
+
+    def _gate(self, T_WhI: np.ndarray, t: float) -> bool:
+        """True if the pose may be accepted (and bookkeeping of gated frames)."""
+        c = self.config
+        if self._last_T_WhI is None or self._last_t is None:
+            return True
+        dt = t - self._last_t
+        if dt > c.gate_timeout:
+            self._gated.clear()
+            return True
+        dp, dr = pose_error(T_WhI, self._last_T_WhI)
+        if dp <= c.gate_translation + c.gate_speed * dt and dr <= (
+            c.gate_rotation_deg + c.gate_angular_speed_deg * dt
+        ):
+            self._gated.clear()
+            return True
+        # A jump: accept it only after several consecutive frames agree with each other.
+        if self._gated:
+            dp2, dr2 = pose_error(T_WhI, self._gated[-1])
+            if dp2 > c.gate_translation or dr2 > c.gate_rotation_deg:
+                self._gated.clear()
+        self._gated.append(T_WhI)
+        if len(self._gated) >= c.gate_reacquire_frames:
+            self._gated.clear()
+            self.filter.reset()
+            return True
+        return False
+
+
+def draw_debug(
+    image_bgr: np.ndarray,
+    result: TrackResult,
+    K: np.ndarray,
+    D: np.ndarray,
+    T_CWh: np.ndarray,
+    axis_length: float = 0.05,
+) -> np.ndarray:
+    """Draw the detections and, when valid, the interface frame's axes (in place; returned)."""
+    if result.detections:
+        corners = [d.corners.reshape(1, 4, 2).astype(np.float32) for d in result.detections]
+        ids = np.array([[d.marker_id] for d in result.detections], dtype=np.int32)
+        cv2.aruco.drawDetectedMarkers(image_bgr, corners, ids)
+    if result.valid and result.T_WhI is not None:
+        rvec, tvec = rvec_tvec_from_T(T_CWh @ result.T_WhI)
+        cv2.drawFrameAxes(image_bgr, K, D, rvec, tvec, axis_length, 2)
+    text = "valid" if result.valid else f"lost: {result.reason}"
+    cv2.putText(
+        image_bgr,
+        text,
+        (8, 20),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.5,
+        (0, 255, 0) if result.valid else (0, 0, 255),
+        1,
+        cv2.LINE_AA,
+    )
+    return image_bgr
