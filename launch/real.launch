@@ -26,12 +26,22 @@
   <arg name="robot_ip" default="172.16.0.2" doc="start_franka:=true: the Panda's FCI address"/>
   <arg name="operator_address" default="localhost" doc="operator-side machine (camera, tracker, bridge, teleop); see machines.launch"/>
   <arg name="robot_address" default="localhost" doc="robot-side machine (franka_ros, franka_adapter)"/>
+  <arg name="operator_user" default="$(optenv USER root)" doc="ssh user on the operator-side machine"/>
+  <arg name="operator_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the operator-side machine"/>
+  <arg name="robot_user" default="$(optenv USER root)" doc="ssh user on the robot-side machine"/>
+  <arg name="robot_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on the robot-side machine"/>
+  <arg name="machine_timeout" default="20.0" doc="seconds to wait for a remote roslaunch to come up"/>
 
   <param name="/use_sim_time" value="false"/>
 
   <include file="$(dirname)/machines.launch">
     <arg name="operator_address" value="$(arg operator_address)"/>
     <arg name="robot_address" value="$(arg robot_address)"/>
+    <arg name="operator_user" value="$(arg operator_user)"/>
+    <arg name="operator_workspace" value="$(arg operator_workspace)"/>
+    <arg name="robot_user" value="$(arg robot_user)"/>
+    <arg name="robot_workspace" value="$(arg robot_workspace)"/>
+    <arg name="timeout" value="$(arg machine_timeout)"/>
   </include>
 
   <include file="$(find teleimpedance)/launch/tracker.launch">
