@@ -1,9 +1,9 @@
 """The pip package without ROS: ``pip install src/teleimpedance`` into a plain venv (Debian's python,
 no system site packages, so no rospy), then the dataset tools on a bag recorded by Debian's
-``rosbag record``. Without an extra, a tool stops with one line naming it; with the extras,
-export, plot (of the dataset directory) and replay work, and replay finds the packaged
-``config/sim_robot.yaml``. pip's own cache is reused (the same pinned versions as the workspace,
-through ``-c requirements.txt``), so this costs about a minute once the cache is warm."""
+``rosbag record``. With the extras, export, plot (of the dataset directory) and replay work, and
+replay finds the packaged ``config/sim_robot.yaml``; with an extra's modules uninstalled, each
+tool stops with one line naming the extra. pip's own cache is reused (the same pinned versions as the workspace,
+through ``-c requirements.txt``); the install is most of the time (minutes on a loaded machine)."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ def run(cmd: list[str], env: dict[str, str], cwd: Path, timeout: float = 600):
 
 @pytest.mark.integration
 @pytest.mark.slow
-@pytest.mark.timeout(1500)
+@pytest.mark.timeout(3000)
 def test_pip_install_without_ros_gives_export_plot_and_replay(roscore, test_node, tmp_path):
     bag = tmp_path / "recorded.bag"
     record_bag(roscore, bag)
@@ -116,24 +116,10 @@ def test_pip_install_without_ros_gives_export_plot_and_replay(roscore, test_node
         str(ROOT / "requirements.txt"),
     ]
 
-    # The core only: each tool names the extra it lacks, in one line, without a traceback.
-    base = run([*pip, str(PACKAGE)], env, tmp_path)
-    assert base.returncode == 0, base.stdout[-3000:] + base.stderr[-3000:]
-    assert "setup.py install" not in base.stdout + base.stderr
-    assert "DEPRECATION" not in base.stdout + base.stderr
-    for tool, extra, args in (
-        ("teleimpedance-export", "export", [str(bag), "-o", str(tmp_path / "x")]),
-        ("teleimpedance-plot", "plot", [str(bag)]),
-        ("teleimpedance-replay", "replay", [str(bag)]),
-    ):
-        out = run([str(venv / "bin" / tool), *args], env, tmp_path)
-        assert out.returncode == 2, (tool, out.stdout, out.stderr)
-        lines = out.stderr.strip().splitlines()
-        assert len(lines) == 1 and f"teleimpedance[{extra}]" in lines[0], (tool, out.stderr)
-
-    # With the extras.
-    full = run([*pip, f"{PACKAGE}[export,plot,replay]"], env, tmp_path)
+    full = run([*pip, f"{PACKAGE}[export,plot,replay]"], env, tmp_path, timeout=1500)
     assert full.returncode == 0, full.stdout[-3000:] + full.stderr[-3000:]
+    assert "setup.py install" not in full.stdout + full.stderr
+    assert "DEPRECATION" not in full.stdout + full.stderr
     config = run(
         [
             py,
@@ -166,3 +152,22 @@ def test_pip_install_without_ros_gives_export_plot_and_replay(roscore, test_node
                  "print('rospy' in sys.modules)"], env, tmp_path)  # fmt: skip
     assert probe.stdout.strip() == "False", probe.stdout + probe.stderr
     assert sys.executable != py
+
+    # Without an extra (its modules uninstalled): each tool names it, in one line, before any work.
+    gone = run(
+        [py, "-m", "pip", "uninstall", "-y", "rosbags", "matplotlib", "pybullet"], env, tmp_path
+    )
+    assert gone.returncode == 0, gone.stderr
+    for tool, extra, args in (
+        ("teleimpedance-export", "export", [str(bag), "-o", str(tmp_path / "x")]),
+        ("teleimpedance-plot", "plot", [str(dataset)]),
+        ("teleimpedance-replay", "replay", [str(dataset)]),
+    ):
+        out = run([str(venv / "bin" / tool), *args], env, tmp_path)
+        assert out.returncode == 2, (tool, out.stdout, out.stderr)
+        lines = out.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"pip install 'teleimpedance[{extra}]'" in lines[0], (
+            tool,
+            out.stderr,
+        )
+    assert not (tmp_path / "x").exists()

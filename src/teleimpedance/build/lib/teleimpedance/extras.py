@@ -14,6 +14,7 @@ EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "export": ("rosbags", "h5py", "tqdm"),
     "plot": ("matplotlib",),
     "replay": ("pybullet",),
+    "hardware": ("manifold3d", "trimesh", "schemdraw"),
     "lerobot": ("lerobot",),
     "learn": ("torch", "gymnasium"),
 }
