@@ -13,7 +13,7 @@
   <arg name="loop" default="false" doc="play the bag over and over"/>
   <arg name="rviz" default="true" doc="open rviz with rviz/replay.rviz"/>
   <arg name="gui" default="true" doc="regenerate the operator's screen (feedback_gui) on feedback/image"/>
-  <arg name="reindex_dir" default="" doc="where reindexed copies of unindexed bags go (empty: $ROS_HOME/teleimpedance_replay)"/>
+  <arg name="reindex_dir" default="ros_home" doc="where reindexed copies of unindexed bags go (ros_home: $ROS_HOME/teleimpedance_replay)"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" command="python3 -m teleimpedance.sim.urdf"/>
@@ -24,7 +24,7 @@
     <param name="start" value="$(arg start)" type="double"/>
     <param name="duration" value="$(arg duration)" type="double"/>
     <param name="loop" value="$(arg loop)"/>
-    <param name="reindex_dir" value="$(arg reindex_dir)"/>
+    <param name="reindex_dir" value="$(eval '' if arg('reindex_dir') in ('', 'ros_home') else arg('reindex_dir'))"/>
   </node>
 
   <node name="robot_state_publisher" pkg="robot_state_publisher" type="robot_state_publisher"

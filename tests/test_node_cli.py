@@ -14,8 +14,8 @@ from rosharness import NODES_DIR, ROOT, free_port, wait_for
 
 EXECUTABLES = sorted(p.name for p in NODES_DIR.iterdir() if p.is_file())
 NODES = [  # the rospy nodes (the others are command-line tools)
-    "aruco_tracker", "demo_recorder", "feedback_gui", "franka_adapter", "m5_bridge",
-    "scripted_operator", "sim_cameras", "sim_robot", "teleop", "virtual_m5", "virtual_webcam",
+    "aruco_tracker", "bag_player", "demo_recorder", "feedback_gui", "franka_adapter", "m5_bridge",
+    "rviz_markers", "scripted_operator", "sim_cameras", "sim_robot", "teleop", "virtual_m5", "virtual_webcam",
     "webcam",
 ]  # fmt: skip
 LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch")) + sorted(
@@ -165,11 +165,21 @@ def test_catkin_ws_help_unknown_and_missing_command():
     assert none.returncode == 2 and "usage:" in none.stderr
 
 
+TRULY_REQUIRED = {"replay.launch": {"bag"}}  # no sensible default: which bag to play
+
+
 @pytest.mark.parametrize("launch", LAUNCH_FILES, ids=lambda p: p.name)
-def test_launch_ros_args_list_no_required_argument(launch):
+def test_launch_ros_args_list_no_false_required_argument(launch):
+    """roslaunch lists an arg whose default is empty under "Required Arguments"."""
     out = subprocess.run(
         ["roslaunch", str(launch), "--ros-args"], capture_output=True, text=True, timeout=60
     )
     assert out.returncode == 0, out.stderr
-    assert "Required Arguments" not in out.stdout, out.stdout
+    required, section = set(), None
+    for line in out.stdout.splitlines():
+        if not line.startswith("  "):
+            section = line
+        elif section == "Required Arguments:":
+            required.add(line.split(":")[0].strip())
+    assert required == TRULY_REQUIRED.get(launch.name, set()), out.stdout
     assert "undocumented" not in out.stdout, out.stdout

@@ -13,6 +13,7 @@ import rospy
 from std_msgs.msg import String
 
 from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.viz.bag_replay import (
     ReplayError,
@@ -132,7 +133,7 @@ class BagPlayerNode:
 
 
 def main() -> None:
-    rospy.init_node("bag_player")
+    start_node("bag_player", BagPlayerNode.__doc__)
     try:
         node = BagPlayerNode()
     except ParamError as err:

@@ -12,6 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from teleimpedance.analysis import impedance_check
 from teleimpedance.params import ParamError, params_from_defaults
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.sim import scene
 from teleimpedance.viz import markers as mk
@@ -205,6 +206,6 @@ class RvizMarkersNode:
 
 
 def main() -> None:
-    rospy.init_node("rviz_markers")
+    start_node("rviz_markers", RvizMarkersNode.__doc__)
     RvizMarkersNode()
     rospy.spin()
