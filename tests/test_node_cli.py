@@ -50,7 +50,8 @@ def test_every_executable_answers_help_without_a_master():
     for name, proc in procs.items():
         out, err = proc.communicate(timeout=240)
         assert proc.returncode == 0, (name, err[-2000:])
-        assert "usage:" in out and name in out.splitlines()[0], (name, out[:300])
+        first = out.splitlines()[0]  # the executable's name, or its console script's
+        assert "usage:" in out and name.replace("_", "-") in first.replace("_", "-"), (name, first)
         assert "master" not in err.lower(), (name, err)
         if name in NODES:  # the node's docstring: what it publishes, its parameters
             assert "topics" in out.lower() and "parameters" in out.lower(), (name, out)
