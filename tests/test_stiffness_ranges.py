@@ -81,3 +81,16 @@ def test_a_missing_extra_is_one_line_naming_it():
     message = str(err.value)
     assert "\n" not in message
     assert "no_such_module_here" in message and "pip install 'teleimpedance[plot]'" in message
+
+
+def test_an_uninstalled_namespace_package_counts_as_missing(tmp_path, monkeypatch):
+    """pip may leave the empty directory of a namespace package (rosbags) behind: the check looks
+    for the submodule the tool imports, and names the top-level package."""
+    from teleimpedance.extras import missing_modules
+
+    (tmp_path / "leftover_ns").mkdir()
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert missing_modules(["leftover_ns.rosbag1", "numpy", "absent_pkg.sub"]) == [
+        "leftover_ns",
+        "absent_pkg",
+    ]

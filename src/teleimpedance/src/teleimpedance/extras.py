@@ -11,7 +11,7 @@ import importlib.util
 
 # extra -> the top-level modules it provides (pyproject.toml's [project.optional-dependencies])
 EXTRA_MODULES: dict[str, tuple[str, ...]] = {
-    "export": ("rosbags", "h5py", "tqdm"),
+    "export": ("rosbags.rosbag1", "h5py", "tqdm"),
     "plot": ("matplotlib",),
     "replay": ("pybullet",),
     "hardware": ("manifold3d", "trimesh", "schemdraw"),
@@ -24,9 +24,18 @@ class MissingExtraError(ImportError):
     """A tool needs modules of an extra that is not installed (the message says which)."""
 
 
+def _absent(module: str) -> bool:
+    # A submodule, not its top-level name: rosbags is a namespace package, whose empty
+    # directory an uninstall may leave behind.
+    try:
+        return importlib.util.find_spec(module) is None
+    except ModuleNotFoundError:  # the parent package is absent
+        return True
+
+
 def missing_modules(modules: tuple[str, ...] | list[str]) -> list[str]:
-    """Those of ``modules`` that cannot be imported."""
-    return [m for m in modules if importlib.util.find_spec(m) is None]
+    """The top-level names of those of ``modules`` that cannot be imported."""
+    return list(dict.fromkeys(m.split(".")[0] for m in modules if _absent(m)))
 
 
 def require_extra(

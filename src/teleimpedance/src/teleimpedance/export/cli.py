@@ -225,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:  # before any work: one line naming the extra when a module is absent
         require_extra(
             "export", "teleimpedance-export",
-            ["rosbags", "tqdm", *(["h5py"] if args.format == "hdf5" else [])],
+            ["rosbags.rosbag1", "tqdm", *(["h5py"] if args.format == "hdf5" else [])],
         )  # fmt: skip
     except MissingExtraError as err:
         print(f"error: {err}", file=sys.stderr)

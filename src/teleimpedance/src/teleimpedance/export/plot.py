@@ -78,7 +78,7 @@ def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
             for key in g.get("task", {}):
                 out["task/" + key] = g["task"][key][()]
             return out
-    require_extra("export", "reading a bag", ["rosbags"])
+    require_extra("export", "reading a bag", ["rosbags.rosbag1"])
     return convert(path, images=False).arrays
 
 
