@@ -114,4 +114,4 @@ def test_sim_bridge_listens_on_loopback_unless_a_device_connects():
         return config.params["/m5_bridge/bind"].value
 
     assert bind() == "127.0.0.1"
-    assert bind("interface:=device") == ""
+    assert bind("interface:=device") == "0.0.0.0"  # all IPv4 interfaces
