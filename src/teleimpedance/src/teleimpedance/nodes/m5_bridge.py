@@ -17,6 +17,7 @@ from std_msgs.msg import Bool
 
 from teleimpedance.params import dataclass_from_params
 from teleimpedance.ros import rosserial_msgs
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial import layouts
 from teleimpedance.rosserial.contract import (
@@ -33,6 +34,8 @@ from teleimpedance.rosserial.session import (
     HostSession,
     SessionConfig,
 )
+
+NO_DEVICE_WARNING_S = 5.0  # [s] without any device connection, say so once
 
 _LOGGERS = {
     layouts.ROSDEBUG: rospy.logdebug,
@@ -385,10 +388,21 @@ class M5Bridge:
 
     def _serve_tcp(self) -> None:
         assert self._server is not None
+        started = time.monotonic()
+        said_missing = False
         while not self._stop.is_set():
             try:
                 conn, addr = self._server.accept()
             except TimeoutError:
+                if not said_missing and time.monotonic() - started > NO_DEVICE_WARNING_S:
+                    said_missing = True  # once: a missing device is one clear line, not a stream
+                    if not self._extra["sessions"]:
+                        rospy.logwarn(
+                            f"m5_bridge: no M5Stack Core2 has connected to TCP port "
+                            f"{self.config.port} in {NO_DEVICE_WARNING_S:g} s: is it on, on this "
+                            "network, with this PC's address set (docs/firmware.md)? Teleop "
+                            "holds the robot until it connects"
+                        )
                 continue
             except OSError:
                 if self._stop.is_set():
@@ -842,7 +856,7 @@ class M5Bridge:
 
 
 def main() -> None:
-    rospy.init_node("m5_bridge")
+    start_node("m5_bridge", M5Bridge.__doc__)
     try:
         config = BridgeConfig.from_params()
     except ValueError as exc:

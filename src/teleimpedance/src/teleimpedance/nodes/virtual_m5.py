@@ -13,6 +13,7 @@ import rospy
 from std_msgs.msg import Float32
 
 from teleimpedance.params import dataclass_from_params
+from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.rosserial.virtual_m5 import VirtualM5
 from teleimpedance_msgs.msg import InterfaceState
@@ -22,7 +23,7 @@ KEY_HELP = """virtual_m5 keys:
   +  scaling up (=)         -  scaling down
   q/a  translational FSR up/down    w/s  rotational FSR up/down
   0  both FSRs released     h  this help     x  quit the key reader (node keeps running)
-  Ctrl-C  stop the node"""
+  Ctrl-C  stop (inside roslaunch: the whole launch, as usual)"""
 
 
 @dataclass(frozen=True)
@@ -159,11 +160,16 @@ class VirtualM5Node:
 
     @staticmethod
     def _print(text: str) -> None:
-        sys.stdout.write(text.replace("\n", "\r\n") + "\r\n")
-        sys.stdout.flush()
+        print(text, flush=True)  # cbreak keeps output processing: "\n" is a new line
 
     def run_keyboard(self) -> None:
-        """Read single keys from the terminal (raw mode, restored on exit)."""
+        """Read single keys from the terminal (cbreak mode, restored on exit).
+
+        cbreak, not raw: keys arrive one at a time without echo, but the terminal keeps its output
+        processing (newline -> CR LF), so the log lines of every other node in the same terminal
+        (roslaunch) are not staircased, and Ctrl-C stays a signal to the terminal's foreground
+        process: inside roslaunch that stops the whole launch, not only this reader.
+        """
         if not sys.stdin.isatty():
             rospy.logwarn("virtual_m5: ~interactive needs a terminal on stdin; keys disabled")
             return
@@ -173,15 +179,16 @@ class VirtualM5Node:
         fd = sys.stdin.fileno()
         saved = termios.tcgetattr(fd)
         self._print(KEY_HELP)
+        rospy.on_shutdown(lambda: termios.tcsetattr(fd, termios.TCSADRAIN, saved))
         try:
-            tty.setraw(fd)  # raw: one key at a time, no echo; Ctrl-C arrives as a byte
+            tty.setcbreak(fd)
             while not rospy.is_shutdown():
                 ready, _, _ = select.select([fd], [], [], 0.1)
                 if not ready:
                     continue
                 key = os.read(fd, 1).decode(errors="ignore")
-                if key in ("\x03", "\x04"):  # Ctrl-C / Ctrl-D: stop the node, as Ctrl-C would
-                    rospy.signal_shutdown("Ctrl-C in the virtual_m5 terminal")
+                if key == "\x04":  # Ctrl-D: stop the node (Ctrl-C is a signal, see above)
+                    rospy.signal_shutdown("Ctrl-D in the virtual_m5 terminal")
                     break
                 if not self.handle_key(key):
                     break
@@ -190,14 +197,19 @@ class VirtualM5Node:
 
 
 def main() -> None:
-    argv = rospy.myargv(sys.argv)
-    rospy.init_node("virtual_m5")
+    args = start_node(
+        "virtual_m5",
+        VirtualM5Node.__doc__,
+        lambda p: p.add_argument(
+            "--interactive", action="store_true", help="read keys from the terminal (~interactive)"
+        ),
+    )
     try:
         config = VirtualM5Config.from_params()
     except ValueError as exc:
         rospy.logfatal(str(exc))
         raise SystemExit(2) from None
     node = VirtualM5Node(config)
-    if config.interactive or "--interactive" in argv[1:]:
+    if config.interactive or args.interactive:
         threading.Thread(target=node.run_keyboard, name="virtual_m5_keys", daemon=True).start()
     rospy.spin()
