@@ -89,6 +89,7 @@ def replay(
     name: str = "demo",
     seed: int | None = None,
     settle_s: float = 1.0,
+    gripper_force: float | None = None,
 ) -> ReplayResult:
     """Replay one demonstration's actions open loop.
 
@@ -98,6 +99,8 @@ def replay(
         name: For the result.
         seed: Start-pose seed (None: the configuration's ``seed``; < 0 nominal poses).
         settle_s: Hold the last action this long after the last sample [s].
+        gripper_force: Grasp force [N] of a closing command (the dataset carries none); None:
+            the teleop's default ``gripper_force``, what the session's teleop node sends.
 
     Returns:
         The result.
@@ -120,6 +123,10 @@ def replay(
     width = arrays.get("actions/gripper_width", np.full(len(t), 0.08))
     if seed is None:
         seed = int(sim_config.get("seed", -1))
+    if gripper_force is None:
+        from teleimpedance.teleop.config import TeleopConfig
+
+        gripper_force = TeleopConfig().gripper_force
     sim = SimRobot(sim_config, seed=seed if seed >= 0 else None, on_event=lambda _m: None)
     try:
         rejected = 0
@@ -132,7 +139,7 @@ def replay(
                 rejected += 1
             g = (bool(grip[k] > 0.5), float(width[k]) if np.isfinite(width[k]) else 0.08)
             if g != last_grip:
-                sim.set_gripper(g[0], g[1])
+                sim.set_gripper(g[0], g[1], gripper_force)
                 last_grip = g
             dt = (t[k + 1] - t[k]) / 1e9 if k + 1 < len(t) else settle_s
             carry += dt / sim.dt
