@@ -85,8 +85,9 @@ cmd_setup() {
     echo "$want" >"$stamp"
   fi
 
-  # The export tools on PATH (teleimpedance-export, -plot, -replay, -check-impedance), as an editable install.
-  if [ ! -x "$VENV/bin/teleimpedance-export" ] || [ ! -x "$VENV/bin/teleimpedance-check-impedance" ]; then
+  # The tools on PATH (teleimpedance-export, -plot, -replay, -check-impedance, -generate), as an editable install.
+  if [ ! -x "$VENV/bin/teleimpedance-export" ] || [ ! -x "$VENV/bin/teleimpedance-check-impedance" ] \
+    || [ ! -x "$VENV/bin/teleimpedance-generate" ]; then
     log "pip install --no-deps -e src/teleimpedance (console scripts)"
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
       --no-build-isolation -e "$ROOT/src/teleimpedance"

@@ -24,7 +24,7 @@ from __future__ import annotations
 import datetime
 import json
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -276,3 +276,37 @@ class Hdf5Dataset:
         if self.file.id.valid:
             self.file.close()
         self.tmp.unlink(missing_ok=True)
+
+
+def write_dataset(
+    demos: Iterable[Demo],
+    out_dir: Path,
+    fmt: str,
+    settings: dict[str, Any],
+    env_args: dict[str, Any],
+    valid_fraction: float = 0.1,
+    compress: bool = False,
+) -> list[dict[str, Any]]:
+    """Write demonstrations made in memory (not from bags) the way the export writes them.
+
+    ``fmt`` ``"npz"``: one ``.npz`` per demo; ``"hdf5"``: ``dataset.hdf5`` written demo by demo
+    (:class:`Hdf5Dataset`); both with ``index.json``. Returns the index entries, in order.
+    """
+    if fmt not in ("npz", "hdf5"):
+        raise ValueError(f"format must be 'npz' or 'hdf5', got {fmt!r}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    dataset = Hdf5Dataset(out_dir / HDF5_NAME) if fmt == "hdf5" else None
+    entries: list[dict[str, Any]] = []
+    try:
+        for demo in demos:
+            if dataset is not None:
+                entries.append(summary(demo, f"{HDF5_NAME}:data/{dataset.add(demo)}"))
+            else:
+                entries.append(summary(demo, write_npz(demo, out_dir, compress=compress).name))
+        if dataset is not None and entries:
+            dataset.finish(env_args, valid_fraction)
+    finally:
+        if dataset is not None:
+            dataset.abort()  # no-op after finish
+    write_index(out_dir, entries, [], settings)
+    return entries
