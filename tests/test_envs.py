@@ -16,6 +16,8 @@ from teleimpedance.envs.peg_in_hole import LOW_DIM_OBS, PegInHoleEnv
 from teleimpedance.export.replay import replay
 
 SEED = 3
+# One expert episode takes 1-3 s on an idle 2-core machine and minutes on a saturated one.
+pytestmark = pytest.mark.timeout(900)
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +59,7 @@ def test_reset_seed_gives_the_scene_start_poses_and_truncates_on_the_time_limit(
             obs, reward, terminated, truncated, info = env.step(hold)
             steps += 1
         assert steps == 6 and truncated and not terminated and reward == 0.0  # 0.2 s at 30 Hz
-        assert info["time"] == pytest.approx(0.2, abs=1e-3)
+        assert info["time"] == pytest.approx(0.2, abs=1.01e-3)  # within one physics step
         # a malformed action is a clear error; a NaN one is rejected by the sim (it holds)
         with pytest.raises(ValueError, match="14 values"):
             env.step(hold[:13])

@@ -76,7 +76,7 @@ def record_bag(bag: Path, seed: int) -> None:
             if not gripper_sent or gripper_sent[-1] != g:
                 gripper_sent.append(g)
                 log.append(("/teleop/gripper", t_ns, T["teleimpedance_msgs/msg/GripperCommand"](
-                    closed=g[0], width=g[1], force=env.teleop_config.gripper_force)))  # fmt: skip
+                    header=h, closed=g[0], width=g[1], force=env.teleop_config.gripper_force)))  # fmt: skip
 
     env = make_env({})
     try:
@@ -103,7 +103,7 @@ def record_bag(bag: Path, seed: int) -> None:
             w.write(conns[topic], T0 + t_ns, store.serialize_ros1(msg, types[topic]))
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(900)
 def test_generated_demo_equals_the_export_of_a_bag_of_the_same_seed(tmp_path, capsys):
     from teleimpedance.export.cli import main as export_main
 
@@ -138,16 +138,17 @@ def test_generated_demo_equals_the_export_of_a_bag_of_the_same_seed(tmp_path, ca
     assert generate_main([*argv, "--no-progress"]) == 2
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(900)
 def test_hdf5_generation_reads_back_like_an_export(tmp_path):
+    """Two seconds of a demonstration (the format, not the task: it does not succeed)."""
     import h5py
 
     out = tmp_path / "h5"
     assert generate_main(["--demos", "1", "--seed", "2", "-o", str(out), "--format", "hdf5",
-                          "--no-progress"]) == 0  # fmt: skip
+                          "--time-limit", "2", "--no-progress"]) == 0  # fmt: skip
     with h5py.File(out / "dataset.hdf5", "r") as f:
         g = f["data/demo_0"]
-        assert g.attrs["success"] and g.attrs["num_samples"] == len(g["time"])
+        assert not g.attrs["success"] and g.attrs["num_samples"] == len(g["time"]) == 60
         for key in ("ee_pos", "ee_quat", "joint_pos", "joint_vel", "gripper", "wrench",
                     "peg_pose", "hole_pose"):  # fmt: skip
             assert g["obs"][key].shape[0] == g.attrs["num_samples"], key

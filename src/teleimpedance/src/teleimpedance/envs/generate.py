@@ -231,6 +231,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--seed", type=int, default=0, help="seed of the first demo; demo i uses seed + i"
     )
     p.add_argument("--rate", type=float, default=30.0, help="control and sample rate [Hz] (30)")
+    p.add_argument(
+        "--time-limit", type=float, default=DEFAULT_TIMEOUT_S, help="episode limit [s] (90)"
+    )
     p.add_argument("--images", action="store_true", help="render the two cameras (slow)")
     p.add_argument("--image-downscale", type=int, default=2, help="every n-th pixel (2: 160x120)")
     p.add_argument("--valid-fraction", type=float, default=0.1, help="HDF5 mask/valid share")
@@ -238,8 +241,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help="overwrite an existing dataset")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
-    if args.demos < 1 or args.jobs < 1 or args.seed < 0 or not args.rate > 0:
-        print("error: --demos and --jobs must be >= 1, --seed >= 0, --rate > 0", file=sys.stderr)
+    if (
+        args.demos < 1
+        or args.jobs < 1
+        or args.seed < 0
+        or not (args.rate > 0 and args.time_limit > 0)
+    ):
+        print(
+            "error: --demos and --jobs must be >= 1, --seed >= 0, --rate and --time-limit > 0",
+            file=sys.stderr,
+        )
         return 2
     if args.format == "lerobot":
         from teleimpedance.export import writers
@@ -260,6 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = list(range(args.seed, args.seed + args.demos))
     env_kwargs = {
         "rate_hz": args.rate,
+        "time_limit": args.time_limit,
         "images": args.images,
         "image_downscale": args.image_downscale,
     }

@@ -1,0 +1,376 @@
+"""Behaviour cloning of the scripted expert in the VICES action space, evaluated in the environment.
+
+1. Demonstrations: ``teleimpedance-generate``'s generator (training seeds ``0 .. demos-1``),
+   written as an npz dataset through the export's writers and read back from the files.
+2. Training (torch): an MLP from low-dimensional observations to the 14-value normalised action,
+   once with the whole action (variable impedance) and once with the stiffness fixed at the
+   top of its range (constant high stiffness: the usual pose-only action space).
+3. Evaluation: ``--eval`` episodes per policy in ``teleimpedance/PegInHole-v0`` on seeds from
+   ``--eval-seed`` on (never a training seed), in ``--jobs`` processes; success rate, insertion
+   depth, peak contact force; every episode recorded in the dataset format (``teleimpedance-plot``
+   draws them).
+
+The policy file is an ``.npz`` (weights and normalisation); the evaluator runs it with numpy, so
+evaluation needs no torch. Run with the learning venv (torch)::
+
+    .venv-learn/bin/python bench/learn_policy.py --demos 100 --eval 50 --jobs 2 --out bench_out/bc
+    .venv-learn/bin/python bench/learn_policy.py --smoke --out /tmp/bc_smoke   # seconds
+
+Policy details (decisions, see docs/learning.md): inputs are the end-effector pose, finger
+positions, the peg and hole poses relative to the hand and the peg relative to the hole, and
+the estimated force; quaternions are put on one hemisphere (the hand's x >= 0, the objects'
+w >= 0: both far from the sign boundary in this task) so the network never sees a sign jump.
+The network predicts the desired position relative to the current one (the environment's
+action stays absolute: the policy adds the hand position back), the quaternion, the stiffness
+and the gripper, each standardised; loss MSE; Adam; inputs perturbed with small Gaussian noise
+during training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teleimpedance.action_space import (
+    ACTION_DIM,
+    GRIPPER,
+    POSITION,
+    QUATERNION,
+    STIFFNESS,
+    ActionSpace,
+    raw_actions,
+)
+
+POS_SCALE = 0.02  # [m] the relative position target is (desired - current) / POS_SCALE
+HAND_REF = np.array([1.0, 0.0, 0.0, 0.0])  # hand pointing down: x y z w
+OBJECT_REF = np.array([0.0, 0.0, 0.0, 1.0])  # upright object
+
+
+def hemisphere(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) with the sign that makes their dot product with ``ref`` >= 0."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.where((q @ ref)[..., None] < 0.0, -q, q)
+
+
+def features(obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The policy's input (..., 36) from the environment's / dataset's low-dim observations."""
+    ee = np.asarray(obs["ee_pos"], dtype=np.float64)
+    peg = np.asarray(obs["peg_pose"], dtype=np.float64)
+    hole = np.asarray(obs["hole_pose"], dtype=np.float64)
+    return np.concatenate(
+        [
+            ee,
+            hemisphere(obs["ee_quat"], HAND_REF),
+            np.asarray(obs["gripper"], dtype=np.float64),
+            peg[..., :3] - ee,
+            hemisphere(peg[..., 3:], OBJECT_REF),
+            hole[..., :3] - ee,
+            peg[..., :3] - hole[..., :3],
+            hemisphere(hole[..., 3:], OBJECT_REF),
+            np.asarray(obs["wrench"], dtype=np.float64)[..., :3] / 10.0,
+        ],
+        axis=-1,
+    )
+
+
+def targets(normalized: np.ndarray, ee_pos: np.ndarray, bounds: ActionSpace) -> np.ndarray:
+    """Network targets (N, 14) from normalised actions: relative position, quaternion (hand
+    hemisphere), normalised stiffness and gripper."""
+    raw = bounds.denormalize(normalized)
+    out = np.array(normalized, dtype=np.float64, copy=True)
+    out[:, POSITION] = (raw[:, POSITION] - ee_pos) / POS_SCALE
+    out[:, QUATERNION] = hemisphere(raw[:, QUATERNION], HAND_REF)
+    return out
+
+
+class NumpyPolicy:
+    """The trained MLP, run with numpy: ``policy(obs, info, t) -> normalised action``."""
+
+    def __init__(self, path: str | Path) -> None:
+        with np.load(path, allow_pickle=False) as f:
+            data = {k: f[k] for k in f.files}
+        self.layers = [(data[f"w{i}"], data[f"b{i}"]) for i in range(int(data["num_layers"]))]
+        self.x_mean, self.x_std = data["x_mean"], data["x_std"]
+        self.y_mean, self.y_std = data["y_mean"], data["y_std"]
+        self.bounds = ActionSpace(data["bounds_low"], data["bounds_high"])
+        self.fixed_stiffness = bool(data["fixed_stiffness"])
+
+    def __call__(
+        self, obs: Mapping[str, np.ndarray], info: Any = None, t: float = 0.0
+    ) -> np.ndarray:
+        h = (features(obs) - self.x_mean) / self.x_std
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w.T + b
+            if i < len(self.layers) - 1:
+                h = np.maximum(h, 0.0)
+        y = h * self.y_std + self.y_mean
+        raw_pos = np.asarray(obs["ee_pos"]) + y[POSITION] * POS_SCALE
+        action = y.copy()
+        lo, hi = self.bounds.low[POSITION], self.bounds.high[POSITION]
+        action[POSITION] = 2.0 * (raw_pos - lo) / (hi - lo) - 1.0
+        q = y[QUATERNION]
+        action[QUATERNION] = q / max(float(np.linalg.norm(q)), 1e-6)
+        if self.fixed_stiffness:
+            action[STIFFNESS] = 1.0  # the top of the range: constant high stiffness
+        action[GRIPPER] = 1.0 if y[GRIPPER] > 0.0 else -1.0
+        return np.clip(action, -1.0, 1.0)
+
+
+# ------------------------------------------------------------------ data
+def load_npz_dataset(directory: Path) -> tuple[list[dict[str, np.ndarray]], ActionSpace]:
+    """The successful demonstrations of an npz dataset and the action bounds they were made with."""
+    index = json.loads((directory / "index.json").read_text())
+    demos, bounds = [], None
+    for entry in index["demos"]:
+        with np.load(directory / entry["file"], allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files if not k.startswith("obs/images")}
+        meta = json.loads(str(arrays.pop("__meta__")))
+        if not bool(arrays["success"]):
+            continue
+        stored = meta.get("config", {}).get("action_bounds")
+        if stored is not None and bounds is None:
+            bounds = ActionSpace.from_bounds(stored)
+        demos.append(arrays)
+    return demos, bounds or ActionSpace.default()
+
+
+def training_arrays(
+    demos: Sequence[Mapping[str, np.ndarray]], bounds: ActionSpace
+) -> tuple[np.ndarray, np.ndarray]:
+    """(inputs, targets) of every sample of every demonstration."""
+    xs, ys = [], []
+    for a in demos:
+        obs = {k.removeprefix("obs/"): v for k, v in a.items() if k.startswith("obs/")}
+        raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+        xs.append(features(obs))
+        ys.append(targets(bounds.normalize(raw), a["obs/ee_pos"], bounds))
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+# ------------------------------------------------------------------ training (torch)
+def train(
+    x: np.ndarray,
+    y: np.ndarray,
+    bounds: ActionSpace,
+    out: Path,
+    *,
+    fixed_stiffness: bool,
+    steps: int,
+    hidden: int = 256,
+    depth: int = 3,
+    batch: int = 512,
+    lr: float = 1e-3,
+    input_noise: float = 0.01,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Fit the MLP and save it as ``out`` (npz). Returns the final training loss and time."""
+    import torch
+
+    torch.manual_seed(seed)
+    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    x_mean, x_std = x.mean(0), x.std(0) + 1e-6
+    y_mean, y_std = y.mean(0), y.std(0) + 1e-6
+    weight = np.ones(ACTION_DIM)
+    if fixed_stiffness:
+        weight[STIFFNESS] = 0.0  # not learned: the action's stiffness is a constant
+    xt = torch.as_tensor((x - x_mean) / x_std, dtype=torch.float32)
+    yt = torch.as_tensor((y - y_mean) / y_std, dtype=torch.float32)
+    wt = torch.as_tensor(weight, dtype=torch.float32)
+    dims = [x.shape[1]] + [hidden] * depth + [ACTION_DIM]
+    mods: list[torch.nn.Module] = []
+    for i in range(len(dims) - 1):
+        mods.append(torch.nn.Linear(dims[i], dims[i + 1]))
+        if i < len(dims) - 2:
+            mods.append(torch.nn.ReLU())
+    net = torch.nn.Sequential(*mods)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    gen = torch.Generator().manual_seed(seed)
+    t0 = time.perf_counter()
+    loss_value = float("nan")
+    for _ in range(steps):
+        idx = torch.randint(0, len(xt), (min(batch, len(xt)),), generator=gen)
+        xb = xt[idx] + input_noise * torch.randn(len(idx), xt.shape[1], generator=gen)
+        loss = (((net(xb) - yt[idx]) ** 2) * wt).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        loss_value = float(loss)
+    elapsed = time.perf_counter() - t0
+    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+    params: dict[str, np.ndarray] = {
+        f"{k}{i}": getattr(m, name).detach().numpy().astype(np.float64)
+        for i, m in enumerate(linears)
+        for k, name in (("w", "weight"), ("b", "bias"))
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(
+        out,
+        num_layers=np.array(len(linears)),
+        x_mean=x_mean, x_std=x_std, y_mean=y_mean, y_std=y_std,
+        bounds_low=bounds.low, bounds_high=bounds.high,
+        fixed_stiffness=np.array(fixed_stiffness),
+        **params,
+    )  # fmt: skip
+    return {"loss": loss_value, "train_s": elapsed, "samples": float(len(x))}
+
+
+# ------------------------------------------------------------------ evaluation
+_EVAL: dict[str, Any] = {}
+
+
+def _eval_init(policy_path: str, env_kwargs: dict[str, Any]) -> None:
+    from teleimpedance.envs.peg_in_hole import PegInHoleEnv
+
+    _EVAL["policy"] = NumpyPolicy(policy_path)
+    _EVAL["env"] = PegInHoleEnv(action_bounds=_EVAL["policy"].bounds, **env_kwargs)
+
+
+def _eval_seed(seed: int) -> tuple[dict[str, Any], Any]:
+    from teleimpedance.envs.generate import record_episode
+
+    demo = record_episode(
+        _EVAL["env"], seed, _EVAL["policy"], operator="bc_policy", name=f"eval_{seed:06d}"
+    )
+    a = demo.arrays
+    force = np.linalg.norm(a["obs/wrench"][:, :3], axis=1)
+    result = {
+        "seed": seed,
+        "success": bool(a["success"]),
+        "depth": float(a["task/insertion_depth"][-1]),
+        "max_depth": float(a["task/insertion_depth"].max()),
+        "peak_force": float(force.max()),
+        "duration": float(a["time"][-1] / 1e9),
+    }
+    return result, demo
+
+
+def evaluate(
+    policy_path: Path, seeds: Sequence[int], jobs: int, record_dir: Path | None, time_limit: float
+) -> list[dict[str, Any]]:
+    """Run the policy on ``seeds``; write the episodes to ``record_dir`` (npz dataset)."""
+    from teleimpedance.export.cli import ENV_ARGS
+    from teleimpedance.export.writers import write_dataset
+
+    env_kwargs = {"time_limit": time_limit, "terminate_on_success": True}
+    results: list[dict[str, Any]] = []
+    demos = []
+    if jobs <= 1:
+        _eval_init(str(policy_path), env_kwargs)
+        try:
+            for s in seeds:
+                r, d = _eval_seed(s)
+                results.append(r)
+                demos.append(d)
+        finally:
+            _EVAL["env"].close()
+    else:
+        ctx = multiprocessing.get_context("spawn")  # the parent holds torch's threads
+        with ctx.Pool(jobs, _eval_init, (str(policy_path), env_kwargs)) as pool:
+            for r, d in pool.imap(_eval_seed, seeds):
+                results.append(r)
+                demos.append(d)
+    if record_dir is not None:
+        settings = {
+            "rate_hz": 30.0,
+            "clock": "sim",
+            "format": "npz",
+            "policy": str(policy_path.name),
+        }
+        write_dataset(demos, record_dir, "npz", settings, ENV_ARGS)
+    return results
+
+
+def summarise(results: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Success rate, depth and peak force statistics of an evaluation."""
+    ok = np.array([r["success"] for r in results])
+    depth = np.array([r["max_depth"] for r in results])
+    force = np.array([r["peak_force"] for r in results])
+    return {
+        "episodes": float(len(results)),
+        "success_rate": float(ok.mean()),
+        "depth_mean_mm": float(depth.mean() * 1000),
+        "depth_min_mm": float(depth.min() * 1000),
+        "peak_force_median_n": float(np.median(force)),
+        "peak_force_max_n": float(force.max()),
+        "peak_force_success_median_n": float(np.median(force[ok])) if ok.any() else float("nan"),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--demos", type=int, default=100, help="training demonstrations (seeds 0..)")
+    p.add_argument("--dataset", type=Path, default=None, help="use this npz dataset instead")
+    p.add_argument("--eval", type=int, default=50, help="evaluation episodes per policy")
+    p.add_argument("--eval-seed", type=int, default=100_000, help="first evaluation seed")
+    p.add_argument("--steps", type=int, default=15_000, help="training steps")
+    p.add_argument("--jobs", type=int, default=2, help="processes for generation and evaluation")
+    p.add_argument("--time-limit", type=float, default=40.0, help="evaluation episode limit [s]")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--variants", default="variable,fixed", help="variable, fixed or both")
+    p.add_argument("--smoke", action="store_true", help="2 demos, 50 steps, 1 episode")
+    args = p.parse_args(argv)
+    if args.smoke:
+        args.demos, args.steps, args.eval, args.jobs = 2, 50, 1, 1
+    variants = [v for v in args.variants.split(",") if v]
+    if not set(variants) <= {"variable", "fixed"} or not variants:
+        print("error: --variants takes variable and/or fixed", file=sys.stderr)
+        return 2
+    train_seeds = set(range(args.demos))
+    eval_seeds = list(range(args.eval_seed, args.eval_seed + args.eval))
+    if train_seeds & set(eval_seeds):
+        print("error: evaluation seeds overlap the training seeds", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    report: dict[str, Any] = {"load_average_start": os.getloadavg()[0]}
+    dataset = args.dataset
+    if dataset is None:
+        from teleimpedance.envs.generate import main as generate_main
+
+        dataset = args.out / "demos"
+        t0 = time.perf_counter()
+        gen_argv = ["--demos", str(args.demos), "--jobs", str(args.jobs), "-o", str(dataset),
+                    "--force", "--no-progress"]  # fmt: skip
+        if generate_main(gen_argv) != 0:
+            return 1
+        report["generate_s"] = time.perf_counter() - t0
+    demos, bounds = load_npz_dataset(dataset)
+    if not demos:
+        print(f"error: no successful demonstrations in {dataset}", file=sys.stderr)
+        return 1
+    x, y = training_arrays(demos, bounds)
+    report["train_demos"] = len(demos)
+    t_learn = time.perf_counter()
+    for variant in variants:
+        policy = args.out / f"policy_{variant}.npz"
+        stats = train(x, y, bounds, policy, fixed_stiffness=variant == "fixed", steps=args.steps)
+        t0 = time.perf_counter()
+        results = evaluate(policy, eval_seeds, args.jobs, args.out / f"eval_{variant}",
+                           args.time_limit)  # fmt: skip
+        summary = summarise(results)
+        summary.update(
+            train_s=stats["train_s"], loss=stats["loss"], eval_s=time.perf_counter() - t0
+        )
+        report[variant] = summary
+        (args.out / f"eval_{variant}.json").write_text(json.dumps(results, indent=1))
+        print(f"{variant}: " + ", ".join(f"{k} {v:.3g}" for k, v in summary.items()), flush=True)
+    report["train_plus_eval_s"] = time.perf_counter() - t_learn
+    report["load_average_end"] = os.getloadavg()[0]
+    report["samples"] = len(x)
+    (args.out / "report.json").write_text(json.dumps(report, indent=1))
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
