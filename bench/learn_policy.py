@@ -126,15 +126,21 @@ class NumpyPolicy:
 
 
 # ------------------------------------------------------------------ data
-def load_npz_dataset(directory: Path) -> tuple[list[dict[str, np.ndarray]], ActionSpace]:
-    """The successful demonstrations of an npz dataset and the action bounds they were made with."""
-    index = json.loads((directory / "index.json").read_text())
+def load_npz_dataset(
+    directory: Path, include_failed: bool = False
+) -> tuple[list[dict[str, np.ndarray]], ActionSpace]:
+    """The (successful) demonstrations of an npz dataset and the action bounds they were made with."""
+    index_file = directory / "index.json"
+    if index_file.exists():
+        files = [e["file"] for e in json.loads(index_file.read_text())["demos"]]
+    else:  # a generation still running (or cut short): the demos written so far
+        files = sorted(p.name for p in directory.glob("*.npz"))
     demos, bounds = [], None
-    for entry in index["demos"]:
-        with np.load(directory / entry["file"], allow_pickle=False) as f:
+    for file in files:
+        with np.load(directory / file, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files if not k.startswith("obs/images")}
         meta = json.loads(str(arrays.pop("__meta__")))
-        if not bool(arrays["success"]):
+        if not (include_failed or bool(arrays["success"])):
             continue
         stored = meta.get("config", {}).get("action_bounds")
         if stored is not None and bounds is None:
@@ -258,36 +264,44 @@ def _eval_seed(seed: int) -> tuple[dict[str, Any], Any]:
 def evaluate(
     policy_path: Path, seeds: Sequence[int], jobs: int, record_dir: Path | None, time_limit: float
 ) -> list[dict[str, Any]]:
-    """Run the policy on ``seeds``; write the episodes to ``record_dir`` (npz dataset)."""
+    """Run the policy on ``seeds``; each episode is printed, appended to ``<record_dir>.jsonl``
+    and written to ``record_dir`` (an npz dataset) as it finishes."""
     from teleimpedance.export.cli import ENV_ARGS
     from teleimpedance.export.writers import write_dataset
 
     env_kwargs = {"time_limit": time_limit, "terminate_on_success": True}
     results: list[dict[str, Any]] = []
-    demos = []
-    if jobs <= 1:
-        _eval_init(str(policy_path), env_kwargs)
-        try:
-            for s in seeds:
-                r, d = _eval_seed(s)
-                results.append(r)
-                demos.append(d)
-        finally:
-            _EVAL["env"].close()
-    else:
-        ctx = multiprocessing.get_context("spawn")  # the parent holds torch's threads
-        with ctx.Pool(jobs, _eval_init, (str(policy_path), env_kwargs)) as pool:
-            for r, d in pool.imap(_eval_seed, seeds):
-                results.append(r)
-                demos.append(d)
+    log = record_dir.with_suffix(".jsonl") if record_dir is not None else None
+    if log is not None:
+        log.write_text("")
+
+    def episodes() -> Any:
+        if jobs <= 1:
+            _eval_init(str(policy_path), env_kwargs)
+            try:
+                yield from map(_eval_seed, seeds)
+            finally:
+                _EVAL["env"].close()
+        else:
+            ctx = multiprocessing.get_context("spawn")  # the parent holds torch's threads
+            with ctx.Pool(jobs, _eval_init, (str(policy_path), env_kwargs)) as pool:
+                yield from pool.imap(_eval_seed, seeds)
+
+    def demos() -> Any:
+        for r, d in episodes():
+            results.append(r)
+            print(f"  {policy_path.stem} {json.dumps(r)}", flush=True)
+            if log is not None:
+                with log.open("a") as f:
+                    f.write(json.dumps(r) + "\n")
+            yield d
+
     if record_dir is not None:
-        settings = {
-            "rate_hz": 30.0,
-            "clock": "sim",
-            "format": "npz",
-            "policy": str(policy_path.name),
-        }
-        write_dataset(demos, record_dir, "npz", settings, ENV_ARGS)
+        settings = {"rate_hz": 30.0, "clock": "sim", "format": "npz", "policy": policy_path.name}
+        write_dataset(demos(), record_dir, "npz", settings, ENV_ARGS)
+    else:
+        for _ in demos():
+            pass
     return results
 
 
@@ -318,10 +332,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--time-limit", type=float, default=40.0, help="evaluation episode limit [s]")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--variants", default="variable,fixed", help="variable, fixed or both")
-    p.add_argument("--smoke", action="store_true", help="2 demos, 50 steps, 1 episode")
+    p.add_argument("--demo-time-limit", type=float, default=90.0, help="demo limit [s]")
+    p.add_argument("--include-failed", action="store_true", help="train on failed demos too")
+    p.add_argument(
+        "--smoke",
+        action="store_true",
+        help="the pipeline in seconds: 2 demos of 3 s (failed ones kept), 50 steps, 1 episode of 2 s",
+    )
     args = p.parse_args(argv)
     if args.smoke:
         args.demos, args.steps, args.eval, args.jobs = 2, 50, 1, 1
+        args.demo_time_limit, args.time_limit, args.include_failed = 3.0, 2.0, True
     variants = [v for v in args.variants.split(",") if v]
     if not set(variants) <= {"variable", "fixed"} or not variants:
         print("error: --variants takes variable and/or fixed", file=sys.stderr)
@@ -340,11 +361,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         dataset = args.out / "demos"
         t0 = time.perf_counter()
         gen_argv = ["--demos", str(args.demos), "--jobs", str(args.jobs), "-o", str(dataset),
-                    "--force", "--no-progress"]  # fmt: skip
+                    "--force", "--no-progress", "--time-limit", str(args.demo_time_limit)]  # fmt: skip
         if generate_main(gen_argv) != 0:
             return 1
         report["generate_s"] = time.perf_counter() - t0
-    demos, bounds = load_npz_dataset(dataset)
+    demos, bounds = load_npz_dataset(dataset, args.include_failed)
     if not demos:
         print(f"error: no successful demonstrations in {dataset}", file=sys.stderr)
         return 1

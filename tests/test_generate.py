@@ -14,10 +14,13 @@ from teleimpedance.envs.generate import main as generate_main
 from teleimpedance.export.msgdefs import register_types
 
 SEED = 5
+# Ten seconds of each demonstration: past the grasp and the lift (every phase of the data but
+# the insertion, which tests/test_envs.py covers), so the comparison stays short.
+SECONDS = 10.0
 T0 = 1_000_000_000_000  # bag stamps start at 1000 s (a zero stamp means "no header stamp")
 
 
-def record_bag(bag: Path, seed: int) -> None:
+def record_bag(bag: Path, seed: int, time_limit: float) -> None:
     """One expert episode, logging the messages sim_robot, teleop and virtual_m5 publish."""
     from rosbags.rosbag1 import Writer
     from rosbags.typesys import Stores, get_typestore
@@ -78,12 +81,12 @@ def record_bag(bag: Path, seed: int) -> None:
                 log.append(("/teleop/gripper", t_ns, T["teleimpedance_msgs/msg/GripperCommand"](
                     header=h, closed=g[0], width=g[1], force=env.teleop_config.gripper_force)))  # fmt: skip
 
-    env = make_env({})
+    env = make_env({"time_limit": time_limit})
     try:
         demo = expert_episode(env, seed, observer=observer)
     finally:
         env.close()
-    assert demo.arrays["success"].item()
+    success = bool(demo.arrays["success"])
     types = {
         "/joint_states": "sensor_msgs/msg/JointState",
         "/robot/ee_pose": "geometry_msgs/msg/PoseStamped",
@@ -97,7 +100,7 @@ def record_bag(bag: Path, seed: int) -> None:
     }
     with Writer(bag) as w:
         conns = {t: w.add_connection(t, m, typestore=store) for t, m in types.items()}
-        meta = T["std_msgs/msg/String"](data=json.dumps({"seed": seed, "success": True}))
+        meta = T["std_msgs/msg/String"](data=json.dumps({"seed": seed, "success": success}))
         w.write(conns["/demo/metadata"], T0, store.serialize_ros1(meta, types["/demo/metadata"]))
         for topic, t_ns, msg in log:
             w.write(conns[topic], T0 + t_ns, store.serialize_ros1(msg, types[topic]))
@@ -109,13 +112,14 @@ def test_generated_demo_equals_the_export_of_a_bag_of_the_same_seed(tmp_path, ca
 
     bag = tmp_path / "bags" / "session.bag"
     bag.parent.mkdir()
-    record_bag(bag, SEED)
+    record_bag(bag, SEED, SECONDS)
     exported = tmp_path / "exported"
     assert export_main([str(bag), "-o", str(exported), "--no-progress", "--rate", "30"]) == 0
     generated = tmp_path / "generated"
-    argv = ["--demos", "2", "--jobs", "2", "--seed", str(SEED), "-o", str(generated)]
+    argv = ["--demos", "2", "--jobs", "2", "--seed", str(SEED), "-o", str(generated),
+            "--time-limit", str(SECONDS)]  # fmt: skip
     assert generate_main([*argv, "--no-progress"]) == 0
-    assert "2 of 2 demonstrations succeeded" in capsys.readouterr().err
+    assert "0 of 2 demonstrations succeeded" in capsys.readouterr().err  # cut at 10 s
     index = json.loads((generated / "index.json").read_text())
     assert [d["file"] for d in index["demos"]] == ["gen_000005.npz", "gen_000006.npz"]
     with np.load(exported / "session.npz") as f:
@@ -132,7 +136,9 @@ def test_generated_demo_equals_the_export_of_a_bag_of_the_same_seed(tmp_path, ca
         else:
             np.testing.assert_array_equal(gen[key], ref[key], err_msg=key)
     meta = json.loads(str(gen["__meta__"]))
-    assert meta["seed"] == SEED and meta["config"]["seed"] == SEED and meta["success"] is True
+    assert meta["seed"] == SEED and meta["config"]["seed"] == SEED and meta["success"] is False
+    assert gen["obs/gripper"][-1].sum() < 0.06  # the peg is grasped by then
+    assert len(set(gen["actions/stiffness"][:, 0])) > 10  # the stiffness changes (phase 1 -> 2)
     assert set(json.loads(str(ref["__meta__"]))) <= set(meta)  # every export metadata key
     # an existing dataset is not overwritten without --force
     assert generate_main([*argv, "--no-progress"]) == 2
