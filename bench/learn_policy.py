@@ -211,7 +211,7 @@ def train(
         loss.backward()
         opt.step()
         sched.step()
-        loss_value = float(loss)
+        loss_value = float(loss.detach())
     elapsed = time.perf_counter() - t0
     linears = [m for m in net if isinstance(m, torch.nn.Linear)]
     params: dict[str, np.ndarray] = {
