@@ -328,6 +328,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--eval", type=int, default=50, help="evaluation episodes per policy")
     p.add_argument("--eval-seed", type=int, default=100_000, help="first evaluation seed")
     p.add_argument("--steps", type=int, default=15_000, help="training steps")
+    p.add_argument("--hidden", type=int, default=256, help="units per hidden layer")
+    p.add_argument("--depth", type=int, default=3, help="hidden layers")
+    p.add_argument("--batch", type=int, default=512, help="batch size")
     p.add_argument("--jobs", type=int, default=2, help="processes for generation and evaluation")
     p.add_argument("--time-limit", type=float, default=40.0, help="evaluation episode limit [s]")
     p.add_argument("--out", type=Path, required=True, help="output directory")
@@ -374,7 +377,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_learn = time.perf_counter()
     for variant in variants:
         policy = args.out / f"policy_{variant}.npz"
-        stats = train(x, y, bounds, policy, fixed_stiffness=variant == "fixed", steps=args.steps)
+        stats = train(
+            x, y, bounds, policy, fixed_stiffness=variant == "fixed", steps=args.steps,
+            hidden=args.hidden, depth=args.depth, batch=args.batch,
+        )  # fmt: skip
         t0 = time.perf_counter()
         results = evaluate(policy, eval_seeds, args.jobs, args.out / f"eval_{variant}",
                            args.time_limit)  # fmt: skip
