@@ -182,7 +182,9 @@ def train(
     import torch
 
     torch.manual_seed(seed)
-    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    # One thread: on a shared, oversubscribed machine a second OpenMP thread spin-waits for a
+    # descheduled peer and makes each step many times slower.
+    torch.set_num_threads(1)
     x_mean, x_std = x.mean(0), x.std(0) + 1e-6
     y_mean, y_std = y.mean(0), y.std(0) + 1e-6
     weight = np.ones(ACTION_DIM)
