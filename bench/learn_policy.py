@@ -185,8 +185,11 @@ def train(
     # One thread: on a shared, oversubscribed machine a second OpenMP thread spin-waits for a
     # descheduled peer and makes each step many times slower.
     torch.set_num_threads(1)
-    x_mean, x_std = x.mean(0), x.std(0) + 1e-6
-    y_mean, y_std = y.mean(0), y.std(0) + 1e-6
+    # Standard deviations floored: a feature that is (nearly) constant in the demonstrations
+    # (the hole's height, an upright object's tilt) must not be amplified a million times when
+    # it moves by a hair at evaluation time.
+    x_mean, x_std = x.mean(0), np.maximum(x.std(0), 1e-2)
+    y_mean, y_std = y.mean(0), np.maximum(y.std(0), 1e-2)
     weight = np.ones(ACTION_DIM)
     if fixed_stiffness:
         weight[STIFFNESS] = 0.0  # not learned: the action's stiffness is a constant
