@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
 from teleimpedance.export.core import Demo, vices_action
 
 GENERATOR = "teleimpedance-generate"
@@ -133,6 +134,7 @@ def record_episode(
     arrays["success"] = np.array(success)
     name = name or demo_name(seed)
     metadata = _metadata(env, seed, success, times, git, name, operator)
+    metadata["impedance_requirements"] = impedance_requirements(arrays)  # as the export does
     return Demo(name, Path(name), arrays, metadata, [])
 
 
@@ -166,6 +168,7 @@ def _metadata(
         "clock": "sim",
         "export_image_downscale": 1,
         "recovered": False,
+        "lost_spans_s": [],
         "topics": {},
         "t_start_ns": int(times[0]),
         "t_end_ns": int(times[-1]),
