@@ -4,6 +4,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="$ROOT/.venv"
+LEARN_VENV="$ROOT/.venv-learn"
 SYSTEM_PYTHON=/usr/bin/python3
 
 # Debian's own ROS 1 packages (never packages.ros.org) and the tools the tests and nodes use.
@@ -19,6 +20,7 @@ APT_PACKAGES=(
   # trixie's catkin only recommends these (setup installs --no-install-recommends): ros-environment
   # sets ROS_PACKAGE_PATH in devel/setup.bash, paramiko runs roslaunch's remote machines.
   ros-environment python3-paramiko
+  ffmpeg
 )
 # Installed where the release has them: trixie's rviz (Qt 6) loads its SVG icons through this
 # plugin, which is only a recommend there (bookworm's rviz depends on libqt5svg5 directly).
@@ -93,6 +95,31 @@ cmd_setup() {
   fi
 }
 
+cmd_setup_learn() {
+  # A venv of its own (no system site packages): lerobot's pins (torch<2.11, opencv<4.13) and
+  # robomimic's numpy<2 conflict with the workspace venv's. Tests run their checks with its python.
+  if [ ! -x "$LEARN_VENV/bin/python" ]; then
+    log "creating $LEARN_VENV from $SYSTEM_PYTHON"
+    "$SYSTEM_PYTHON" -m venv "$LEARN_VENV"
+  fi
+  local stamp="$LEARN_VENV/.requirements.sha256" want
+  want="$({ cat "$ROOT/requirements-learn.txt"; "$SYSTEM_PYTHON" -VV; } | sha256sum | cut -d' ' -f1)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    return 0
+  fi
+  local with_deps no_deps
+  with_deps="$(mktemp)"; no_deps="$(mktemp)"
+  grep -v -- '# --no-deps' "$ROOT/requirements-learn.txt" >"$with_deps"
+  grep -- '# --no-deps' "$ROOT/requirements-learn.txt" | sed 's/#.*//' >"$no_deps"
+  log "pip install -r requirements-learn.txt into $LEARN_VENV (torch, lerobot: several GB the first time)"
+  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$with_deps"
+  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -r "$no_deps"
+  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
+    --no-build-isolation -e "$ROOT/src/teleimpedance"
+  rm -f "$with_deps" "$no_deps"
+  echo "$want" >"$stamp"
+}
+
 build_inputs_newer_than() {
   # Any package manifest, CMake file, setup.py or message newer than the stamp means a rebuild.
   find "$ROOT/src" \( -name package.xml -o -name CMakeLists.txt -o -name setup.py \
@@ -127,6 +154,12 @@ ensure_ready() {
   cmd_build
 }
 
+cmd_test_ready() {
+  cmd_setup
+  cmd_setup_learn
+  cmd_build
+}
+
 source_workspace() {
   set +u
   # shellcheck disable=SC1091
@@ -140,7 +173,7 @@ source_workspace() {
 }
 
 cmd_test() {
-  ensure_ready
+  cmd_test_ready
   source_workspace
   cd "$ROOT"
   log "ruff check"
@@ -228,7 +261,9 @@ usage: ./catkin_ws.sh COMMAND [ARGS...]
   setup              install what a fresh Debian 12 (bookworm) or 13 (trixie) lacks: Debian's
                      ROS 1 packages (as root, apt-get), the venv .venv, the pinned PyPI packages
   build              setup, then catkin_make with the venv's python
-  test [ARGS]        setup + build when needed, ruff, the whole pytest suite (ARGS go to pytest)
+  setup-learn        the learning venv .venv-learn (robomimic, LeRobot, torch) from
+                     requirements-learn.txt; run by test, so CI loads the datasets for real
+  test [ARGS]        setup + setup-learn + build when needed, ruff, the whole pytest suite
   demo [ARGS]        the scripted, headless end-to-end demonstration (demo --help: its options)
   launch NAME [ARGS] roslaunch launch/NAME.launch (sim, real) with the workspace sourced;
                      launch NAME --ros-args lists its arguments
@@ -245,6 +280,7 @@ main() {
   [ $# -gt 0 ] && shift
   case "$cmd" in
     setup) cmd_setup ;;
+    setup-learn) cmd_setup_learn ;;
     build) cmd_setup; cmd_build --force ;;
     test) cmd_test "$@" ;;
     demo) cmd_demo "$@" ;;

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from teleimpedance.action_space import ActionSpace, raw_actions
 from teleimpedance.export import synth
 from teleimpedance.export.cli import main
 from teleimpedance.export.core import convert
@@ -178,13 +179,28 @@ def test_hdf5_reads_back_like_robomimic(tmp_path):
         assert n == len(ref["time"])
         np.testing.assert_array_equal(f["data/demo_1/obs/ee_pos"][()], ref["obs/ee_pos"])
         np.testing.assert_array_equal(g["obs/static_image"][()], ref["obs/images/static"])
-        assert g["actions"].shape == (n, 13)
-        np.testing.assert_array_equal(g["actions"][:, :12], ref["actions/vices"])
+        # actions: the normalised 14-vector of teleimpedance.action_space, the same as the npz's
+        assert g["actions"].shape == (n, 14)
+        np.testing.assert_array_equal(g["actions"][()], ref["actions"])
+        assert np.abs(g["actions"][()]).max() <= 1.0
+        space = ActionSpace.from_bounds(json.loads(f["data"].attrs["action_space"]))
+        raw = raw_actions(
+            g["action_dict/pose"][()], g["action_dict/stiffness"][()], g["action_dict/gripper"][()]
+        )
+        np.testing.assert_allclose(space.denormalize(g["actions"][()]), raw, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(g["action_dict/vices"][()], ref["actions/vices"])
         np.testing.assert_array_equal(g["action_dict/stiffness"][()], ref["actions/stiffness"])
+        # next_obs: the next row (the last repeats), images as virtual datasets over obs
+        np.testing.assert_array_equal(g["next_obs/ee_pos"][:-1], g["obs/ee_pos"][1:])
+        np.testing.assert_array_equal(g["next_obs/ee_pos"][-1], g["obs/ee_pos"][-1])
+        assert g["next_obs/static_image"].is_virtual
+        np.testing.assert_array_equal(g["next_obs/static_image"][:-1], ref["obs/images/static"][1:])
+        assert g["states"].shape == (n, 30)
+        np.testing.assert_array_equal(g["states"][:, :7], ref["obs/joint_pos"])
         assert g["rewards"].shape == (n,) and g["dones"][-1] == 1 and g["dones"][:-1].sum() == 0
         assert f["data"].attrs["total"] == sum(f[f"data/{d}"].attrs["num_samples"] for d in demos)
         env = json.loads(f["data"].attrs["env_args"])
-        assert env["env_name"]
+        assert env["env_name"] and env["type"] == 2 and env["env_kwargs"] == {}
         train = [x.decode() for x in f["mask/train"][()]]
         valid = [x.decode() for x in f["mask/valid"][()]]
         assert len(valid) == 1 and sorted(train + valid) == demos

@@ -30,3 +30,10 @@ record_tf: false          # also record /tf and /tf_static (robot_state_publishe
 task: peg_in_hole         # task name written into the metadata
 operator: ""              # who demonstrates (metadata)
 config: {}                # free-form settings stored in the metadata as is
+config_params:            # parameter namespaces snapshotted into the metadata's config at each start (provenance:
+  - sim_robot             #     seed, scene, controller; replay reads them); a missing one is left out
+  - teleop
+  - scripted_operator
+  - sim_cameras
+  - m5_bridge
+  - aruco_tracker

@@ -13,6 +13,7 @@ tool passes a YAML mapping and the section's path; every error names ``prefix + 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import typing
@@ -35,6 +36,17 @@ class _Required:
 
 REQUIRED: Any = _Required()
 """Default of a :class:`ParamReader` read whose key must be present."""
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with every key of ``over`` replacing it (mappings merged recursively)."""
+    out = copy.deepcopy(dict(base))
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def _is_number(value: Any) -> bool:

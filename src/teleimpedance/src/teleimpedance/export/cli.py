@@ -23,12 +23,19 @@ from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from teleimpedance.action_space import ACTION_NAMES, ActionSpace
 from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, convert, demo_name
+from teleimpedance.export.stats import combine
 from teleimpedance.export.writers import (
     HDF5_NAME,
     INDEX_NAME,
     Hdf5Dataset,
     merge_hdf5,
+    renormalize_hdf5_group,
+    renormalize_npz,
+    set_dataset_attrs,
     summary,
     write_hdf5_demo,
     write_index,
@@ -37,10 +44,13 @@ from teleimpedance.export.writers import (
 from teleimpedance.extras import MissingExtraError, require_extra
 
 LOG = logging.getLogger("teleimpedance.export")
-ENV_ARGS = {
-    "env_name": "TeleImpedancePegInHole",
-    "type": "teleimpedance_pybullet",
-    "env_kwargs": {"control": "cartesian_impedance", "action_space": "vices+gripper"},
+# robomimic's env_meta schema: env_name, type (its EnvType: 2 = GYM_TYPE, any env that is not
+# robosuite's), env_kwargs (passed to the env's constructor). "teleimpedance" is ours (ignored
+# by robomimic): what the actions mean.
+ENV_ARGS: dict[str, Any] = {
+    "env_name": "TeleImpedancePegInHole-v0",
+    "type": 2,
+    "env_kwargs": {},
 }
 
 
@@ -203,6 +213,18 @@ def _unique_names(bags: Sequence[Path]) -> list[str]:
     return names
 
 
+def dataset_action_space(demos: Sequence[dict[str, Any]]) -> ActionSpace:
+    """The bounds covering every demo's (their union); the defaults when there is none."""
+    spaces = [ActionSpace.from_bounds(d["action_space"]) for d in demos if d.get("action_space")]
+    if not spaces:
+        return ActionSpace.default()
+    low = spaces[0].low.copy()
+    high = spaces[0].high.copy()
+    for sp in spaces[1:]:
+        low, high = np.minimum(low, sp.low), np.maximum(high, sp.high)
+    return ActionSpace(low, high)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the export; returns the exit code."""
     args = build_parser().parse_args(argv)
@@ -273,16 +295,44 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
             "format": args.format,
             "image_downscale": args.image_downscale,
         }
-        if direct is not None:
-            if demos:
-                direct.finish(ENV_ARGS, args.valid_fraction)
-            direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
-        elif args.format == "hdf5" and demos:
+        space = dataset_action_space(demos)
+        stale = [d for d in demos if d.get("action_space") != space.to_bounds()]
+        env_args = {
+            **ENV_ARGS,
+            "teleimpedance": {"action_names": list(ACTION_NAMES), "rate_hz": args.rate},
+        }
+        if args.format == "hdf5" and direct is None and demos:
             parts = [Path(d["file"]) for d in demos]
-            hdf5_names = merge_hdf5(parts, out / HDF5_NAME, ENV_ARGS, args.valid_fraction)
+            hdf5_names = merge_hdf5(parts, out / HDF5_NAME, env_args, args.valid_fraction)
             for d, n in zip(demos, hdf5_names, strict=True):
                 d["file"] = f"{HDF5_NAME}:data/{n}"
-        write_index(out, demos, failed, settings)
+        # Demos normalised with narrower bounds than the dataset's get their actions again.
+        if args.format == "npz":
+            for d in stale:
+                d["_statistics"]["actions"] = renormalize_npz(out / d["file"], space)
+        elif demos:
+            import h5py
+
+            f = direct.file if direct is not None else h5py.File(out / HDF5_NAME, "r+")
+            for d in stale:
+                group = f[d["file"].split(":", 1)[1]]
+                d["_statistics"]["actions"] = renormalize_hdf5_group(group, space)
+            if direct is None:
+                f.close()
+        for d in stale:
+            d["action_space"] = space.to_bounds()
+        dataset_info = {
+            "action_space": space.to_bounds(),
+            "statistics": combine(d.pop("_statistics") for d in demos),
+            "rate_hz": args.rate,
+        }
+        if direct is not None:
+            if demos:
+                direct.finish(env_args, args.valid_fraction, dataset_info)
+            direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
+        elif args.format == "hdf5" and demos:
+            set_dataset_attrs(out / HDF5_NAME, dataset_info)
+        write_index(out, demos, failed, settings, dataset_info)
     finally:
         if direct is not None:
             direct.abort()

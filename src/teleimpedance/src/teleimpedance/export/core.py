@@ -38,9 +38,11 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from teleimpedance.action_space import ActionSpace, raw_actions, sign_continuous
 from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
 from teleimpedance.export.bagio import BagConnection, BagError, BagSource, open_bag
 from teleimpedance.export.msgdefs import MSG_DEFINITIONS
+from teleimpedance.export.stats import demo_statistics
 
 ProgressFn = Callable[[int], None]
 DEFAULT_RATE_HZ = 30.0
@@ -186,7 +188,9 @@ class HoldSampler:
     received); samples before the first message keep ``default``. A message is deserialised only
     when it is held by at least one sample, and written straight into the output array, so the
     export keeps one message per stream in memory, not the bag. A message whose stamp is older
-    than the one before it on the same topic is skipped and counted in :attr:`out_of_order`.
+    than the last accepted message on the same topic is skipped and counted in
+    :attr:`out_of_order`. :attr:`held_stamp` records, per sample, the stamp of the message it
+    holds (-1 before the first), from which the stream health is computed.
 
     Args:
         grid: Sample times, increasing [ns].
@@ -211,6 +215,8 @@ class HoldSampler:
         else:
             self.out = np.full((len(grid), *shape), default, dtype=dtype)
         self.decode = decode
+        self.held_stamp = np.full(len(grid), -1, dtype=np.int64)  # stamp held by each row, -1: none
+        self.stamps: list[int] = []  # accepted stamps, in order (the stream's own rate)
         self.count = 0
         self.out_of_order = 0
         self.last_raw: bytes | None = None
@@ -231,6 +237,7 @@ class HoldSampler:
         else:
             self._next = bisect.bisect_left(self._times, stamp)
         self.last_raw, self._stamp = raw, stamp
+        self.stamps.append(stamp)
 
     def _assign_until(self, stamp: int | None) -> None:
         if stamp is None:
@@ -239,12 +246,49 @@ class HoldSampler:
             end = bisect.bisect_left(self._times, stamp, self._next)
         if end > self._next and self.last_raw is not None:
             self.out[self._next : end] = self.decode(self.last_raw)
+            self.held_stamp[self._next : end] = self._stamp
             self._next = end
 
     def finish(self) -> np.ndarray:
         """Hold the last message to the end of the grid; returns the samples."""
         self._assign_until(None)
         return self.out
+
+
+def samplers_roles(samplers: dict[int, tuple[str, Any, Any]]) -> list[str]:
+    """The roles of the samplers, in order."""
+    return [role for role, _, _ in samplers.values()]
+
+
+def stream_health(
+    grid: np.ndarray, held_stamp: np.ndarray, count: int, stamps: Sequence[int], skipped: int
+) -> dict[str, Any]:
+    """How well one stream fed the grid.
+
+    Returns:
+        ``messages`` (in the bag), ``skipped`` (out of order), ``fresh_rows`` (samples holding a
+        message no earlier sample held), ``rows_before_first`` (samples before its first
+        message), ``max_age_s`` (largest ``time[k]`` minus the held message's stamp [s]),
+        ``period_s`` (median stamp interval [s], NaN with fewer than two messages) and
+        ``starved`` (``max_age_s`` above two periods).
+    """
+    held = held_stamp >= 0
+    fresh = held.copy()
+    fresh[1:] &= held_stamp[1:] != held_stamp[:-1]
+    ages = (grid[held] - held_stamp[held]) / 1e9
+    max_age = float(ages.max()) if len(ages) else float("nan")
+    period = float(np.median(np.diff(np.asarray(stamps, dtype=np.int64)))) / 1e9 if len(
+        stamps
+    ) > 1 else float("nan")
+    return {
+        "messages": int(count),
+        "skipped": int(skipped),
+        "fresh_rows": int(fresh.sum()),
+        "rows_before_first": int((~held).sum()),
+        "max_age_s": max_age,
+        "period_s": period,
+        "starved": bool(np.isfinite(period) and period > 0 and max_age > 2.0 * period),
+    }
 
 
 def _stamp_fn(conn: BagConnection, clock: str) -> Callable[[int, bytes], int]:
@@ -389,6 +433,82 @@ def vices_action(
     out[~ok, 3:6] = np.nan
     out[:, 6:] = stiffness
     return out
+
+
+QUATERNION_KEYS = {  # key -> columns of its quaternion
+    "obs/ee_quat": slice(0, 4),
+    "obs/peg_pose": slice(3, 7),
+    "obs/hole_pose": slice(3, 7),
+    "actions/pose": slice(3, 7),
+}
+STATE_PARTS = (  # robomimic's flat `states`: the simulator state a replay starts from
+    ("obs/joint_pos", 7), ("obs/gripper", 2), ("obs/joint_vel", 7),
+    ("obs/peg_pose", 7), ("obs/hole_pose", 7),
+)  # fmt: skip
+STATE_DIM = sum(n for _, n in STATE_PARTS)
+
+
+def action_space_for(metadata: dict[str, Any]) -> ActionSpace:
+    """The bounds of the teleop that recorded a demo (its ``config.teleop``), else the defaults."""
+    teleop = (metadata.get("config") or {}).get("teleop")
+    if isinstance(teleop, dict):
+        try:
+            return ActionSpace.from_teleop_config(teleop)
+        except (KeyError, TypeError, ValueError):
+            pass
+    return ActionSpace.default()
+
+
+def flat_states(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """(N, STATE_DIM) float64: joint positions, finger positions, joint velocities, peg pose,
+    hole pose (:data:`STATE_PARTS`; NaN where a part was not recorded)."""
+    n = len(arrays["time"])
+    out = np.full((n, STATE_DIM), np.nan)
+    col = 0
+    for key, width in STATE_PARTS:
+        if key in arrays:
+            out[:, col : col + width] = arrays[key]
+        col += width
+    return out
+
+
+def finish_demo(demo: Demo, space: ActionSpace | None = None) -> Demo:
+    """Add the keys derived from the recorded ones, in place (also for demos built without a bag).
+
+    Needs ``time``, ``obs/ee_pos``, ``obs/ee_quat``, ``actions/pose``, ``actions/stiffness`` and
+    ``actions/gripper``. Makes every quaternion sign-continuous (:data:`QUATERNION_KEYS`), and
+    adds ``actions/vices``, ``actions`` (the normalised action of
+    :mod:`teleimpedance.action_space`, bounds ``space`` or the recording teleop's, widened to
+    cover the data), ``states`` (:func:`flat_states`) and the metadata's ``action_space``
+    (bounds) and ``statistics`` (:mod:`teleimpedance.export.stats`).
+    """
+    a = demo.arrays
+    for key, cols in QUATERNION_KEYS.items():
+        if key in a:
+            a[key] = np.array(a[key], dtype=np.float64, copy=True)
+            a[key][:, cols] = sign_continuous(a[key][:, cols])
+    a["actions/vices"] = vices_action(
+        a["obs/ee_pos"], a["obs/ee_quat"], a["actions/pose"], a["actions/stiffness"]
+    )
+    raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+    space = (space or action_space_for(demo.metadata)).covering(raw)
+    set_normalized_actions(demo, space)
+    a["states"] = flat_states(a)
+    demo.metadata["statistics"] = demo_statistics(a)
+    return demo
+
+
+def set_normalized_actions(demo: Demo, space: ActionSpace) -> None:
+    """``actions`` = the raw actions normalised by ``space`` (which must cover them), and the
+    metadata's ``action_space``; clipped to [-1, 1] against rounding at the bounds."""
+    a = demo.arrays
+    raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+    a["actions"] = np.clip(space.normalize(raw), -1.0, 1.0)
+    demo.metadata["action_space"] = space.to_bounds()
+    if "statistics" in demo.metadata:
+        from teleimpedance.export.stats import key_statistics
+
+        demo.metadata["statistics"]["actions"] = key_statistics(a["actions"])
 
 
 def convert(
@@ -601,8 +721,23 @@ def _convert_open(
     for role, smp, _ in samplers.values():
         if smp.out_of_order:
             warnings.append(
-                f"{bag.name}: {smp.out_of_order} {chosen[role].topic} messages older than their "
-                "predecessor were skipped"
+                f"{bag.name}: {smp.out_of_order} {chosen[role].topic} messages stamped earlier "
+                "than the last accepted one on the topic were skipped"
+            )
+    health = {
+        chosen[role].topic: stream_health(
+            grid, smp.held_stamp, smp.count, smp.stamps, smp.out_of_order
+        )
+        for role, smp, _ in samplers.values()
+    }
+    for role in samplers_roles(samplers):
+        h = health[chosen[role].topic]
+        if STREAMS[role].continuous and h["starved"]:
+            warnings.append(
+                f"{bag.name}: {chosen[role].topic} starved: its largest sample age is "
+                f"{h['max_age_s'] * 1000:.0f} ms, more than two of its periods "
+                f"({h['period_s'] * 1000:.1f} ms); {h['fresh_rows']} of {len(grid)} rows hold a "
+                "new message"
             )
     arrays: dict[str, np.ndarray] = {"time": grid}
     arrays["obs/ee_pos"] = out["ee_pose"][:, :3].copy()
@@ -623,17 +758,22 @@ def _convert_open(
     arrays["actions/pose"] = cmd[:, :7].copy()
     arrays["actions/stiffness"] = cmd[:, 7:13].copy()
     arrays["actions/damping"] = cmd[:, 13:19].copy()
+    # Before the first gripper command the gripper is where it was measured: open, at the
+    # measured finger opening (not "closed, width 0", which replays as a grasp of nothing).
+    measured_width = arrays["obs/gripper"].sum(axis=1)
     if "gripper" in out:
         grip = out["gripper"]
+        before = samplers[chosen["gripper"].id][1].held_stamp < 0
     else:
         grip = np.zeros((len(grid), 2))
-        warnings.append(f"{bag.name}: no teleop/gripper messages; actions/gripper is 0 (open)")
+        before = np.ones(len(grid), dtype=bool)
+        warnings.append(
+            f"{bag.name}: no teleop/gripper messages; actions/gripper is the measured state (open)"
+        )
+    grip[before, 0] = 0.0
+    grip[before, 1] = measured_width[before]
     arrays["actions/gripper"] = grip[:, 0].copy()
     arrays["actions/gripper_width"] = grip[:, 1].copy()
-    arrays["actions/vices"] = vices_action(
-        arrays["obs/ee_pos"], arrays["obs/ee_quat"], arrays["actions/pose"],
-        arrays["actions/stiffness"],
-    )  # fmt: skip
 
     last_task_success = False
     if "task" in out:
@@ -671,5 +811,8 @@ def _convert_open(
         t_start_ns=int(grid[0]),
         t_end_ns=int(grid[-1]),
         impedance_requirements=impedance_requirements(arrays),
+        stream_health=health,
     )
-    return Demo(demo_name(bag), bag, arrays, metadata, warnings)
+    demo = Demo(demo_name(bag), bag, arrays, metadata, warnings)
+    finish_demo(demo)
+    return demo

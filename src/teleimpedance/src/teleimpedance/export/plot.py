@@ -70,6 +70,8 @@ def load_demo(path: Path, demo: str | None = None) -> dict[str, np.ndarray]:
                 raise ConvertError(f"{path}: no demo {demo!r} (has {', '.join(demos[:5])} ...)")
             g = f["data"][demo]
             out = {"time": g["time"][()], "success": np.array(bool(g.attrs["success"]))}
+            if "metadata" in g.attrs:
+                out["__meta__"] = np.array(str(g.attrs["metadata"]))
             for key in g["obs"]:
                 if not key.endswith("_image"):
                     out["obs/" + key] = g["obs"][key][()]

@@ -6,9 +6,11 @@ stiffness, damping) and gripper commands, applied at their sample times to a fre
 should reproduce the demonstration: the end-effector follows the recorded ``obs/ee_pos`` and a
 successful demonstration succeeds again.
 
-Open loop means no feedback from the replayed state into the actions. The scene starts at the
-configuration's start poses (``--seed`` as the recording's ``seed``), so replay is meaningful for
-demonstrations recorded from the start of a session. Each sample's action is held for the time
+Open loop means no feedback from the replayed state into the actions. The simulation is built
+from the configuration the demonstration was recorded with (the metadata's ``config.sim_robot``,
+merged over the package's YAML; ``--config`` replaces both) and its scene starts at the start
+poses of the recorded seed (``config.sim_robot.episode_seed``, else ``seed``; ``--seed``
+overrides), so replay is meaningful for demonstrations recorded from the start of a scene. Each sample's action is held for the time
 to the next sample (zero-order hold, as exported); a dataset exported at the command rate
 (``teleimpedance-export --rate 100``) replays closest to the original. After the last sample the
 last action is held for ``--settle`` seconds.
@@ -53,6 +55,7 @@ class ReplayResult:
         peg_final_error: Distance between replayed and recorded final peg positions [m] (NaN
             without ``obs/peg_pose``).
         rejected: Commands the simulation rejected (NaN, outside the workspace, ...).
+        seed: The start-pose seed the replay used (-1: nominal poses).
     """
 
     name: str
@@ -62,6 +65,7 @@ class ReplayResult:
     ee_rms_error: float
     peg_final_error: float
     rejected: int
+    seed: int = -1
 
 
 def default_config_path() -> Path:
@@ -82,6 +86,39 @@ def load_sim_config(path: Path) -> dict[str, Any]:
     return data
 
 
+def recorded_metadata(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The metadata stored with a demo (``__meta__``), or ``{}``."""
+    if "__meta__" not in arrays:
+        return {}
+    try:
+        meta = json.loads(str(arrays["__meta__"]))
+    except json.JSONDecodeError:
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def recorded_scene(
+    metadata: dict[str, Any], sim_config: dict[str, Any], use_recorded: bool = True
+) -> tuple[dict[str, Any], int]:
+    """The sim configuration and seed a demo was recorded with.
+
+    Returns:
+        ``sim_config`` with the recorded ``config.sim_robot`` merged over it (when
+        ``use_recorded``), and the seed: the recorded ``episode_seed`` (the scene the sim had when
+        the demo started), else the recorded ``seed``, else the configuration's (-1: nominal).
+    """
+    from teleimpedance.params import deep_merge
+
+    recorded = (metadata.get("config") or {}).get("sim_robot")
+    config = dict(sim_config)
+    if use_recorded and isinstance(recorded, dict):
+        config = deep_merge(sim_config, recorded)
+    seed = config.get("seed", -1)
+    if use_recorded and isinstance(recorded, dict):
+        seed = recorded.get("episode_seed", recorded.get("seed", seed))
+    return config, int(seed)
+
+
 def replay(
     arrays: dict[str, np.ndarray],
     sim_config: dict[str, Any],
@@ -89,6 +126,7 @@ def replay(
     name: str = "demo",
     seed: int | None = None,
     settle_s: float = 1.0,
+    use_recorded_config: bool = True,
 ) -> ReplayResult:
     """Replay one demonstration's actions open loop.
 
@@ -96,8 +134,10 @@ def replay(
         arrays: The export's keys of one demonstration (see the README).
         sim_config: The sim_robot configuration mapping.
         name: For the result.
-        seed: Start-pose seed (None: the configuration's ``seed``; < 0 nominal poses).
+        seed: Start-pose seed (None: the recorded one, see :func:`recorded_scene`; < 0 nominal
+            poses).
         settle_s: Hold the last action this long after the last sample [s].
+        use_recorded_config: Merge the recorded ``config.sim_robot`` over ``sim_config``.
 
     Returns:
         The result.
@@ -118,8 +158,11 @@ def replay(
     damp = arrays["actions/damping"]
     grip = arrays.get("actions/gripper", np.zeros(len(t)))
     width = arrays.get("actions/gripper_width", np.full(len(t), 0.08))
+    sim_config, recorded_seed = recorded_scene(
+        recorded_metadata(arrays), sim_config, use_recorded_config
+    )
     if seed is None:
-        seed = int(sim_config.get("seed", -1))
+        seed = recorded_seed
     sim = SimRobot(sim_config, seed=seed if seed >= 0 else None, on_event=lambda _m: None)
     try:
         rejected = 0
@@ -162,6 +205,7 @@ def replay(
             ee_rms,
             peg_err,
             rejected,
+            seed,
         )
     finally:
         sim.close()
@@ -175,9 +219,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("--demo", default=None, help="only this demo (npz stem or HDF5 group)")
     p.add_argument(
-        "--config", type=Path, default=None, help="sim_robot YAML (default: the package's)"
+        "--config",
+        type=Path,
+        default=None,
+        help="sim_robot YAML replacing the recorded configuration (default: the recorded one "
+        "over the package's YAML)",
     )
-    p.add_argument("--seed", type=int, default=None, help="start-pose seed (default: the YAML's)")
+    p.add_argument(
+        "--seed", type=int, default=None, help="start-pose seed (default: the recorded one)"
+    )
     p.add_argument("--settle", type=float, default=1.0, help="hold the last action this long [s]")
     p.add_argument("--strict", action="store_true", help="failed demos must fail again too")
     args = p.parse_args(argv)
@@ -194,7 +244,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ok = True
     for name, arrays in demos:
         try:
-            r = replay(arrays, sim_config, name=name, seed=args.seed, settle_s=args.settle)
+            r = replay(
+                arrays,
+                sim_config,
+                name=name,
+                seed=args.seed,
+                settle_s=args.settle,
+                use_recorded_config=args.config is None,
+            )
         except ConvertError as err:
             print(f"error: {err}", file=sys.stderr)
             ok = False
@@ -203,7 +260,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         good = same if args.strict else (r.success or not r.recorded_success)
         ok = ok and good
         print(
-            f"{name}: recorded success={r.recorded_success} replay success={r.success} "
+            f"{name} (seed {r.seed}): recorded success={r.recorded_success} "
+            f"replay success={r.success} "
             f"({'consistent' if same else 'DIFFERENT'}); depth {r.insertion_depth * 1000:.1f} mm, "
             f"EE RMS deviation {r.ee_rms_error * 1000:.1f} mm, final peg error "
             f"{r.peg_final_error * 1000:.1f} mm, {r.rejected} commands rejected"

@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from teleimpedance.export.core import Demo
+from teleimpedance.action_space import ActionSpace
+from teleimpedance.export.core import Demo, set_normalized_actions
 
-EXPORT_VERSION = "1"
+EXPORT_VERSION = "2"
 INDEX_NAME = "index.json"
 HDF5_NAME = "dataset.hdf5"
 
@@ -104,8 +105,21 @@ def summary(demo: Demo, file: str) -> dict[str, Any]:
         "recovered": bool(demo.metadata.get("recovered", False)),
         "impedance_requirements": demo.metadata.get("impedance_requirements"),
         "keys": sorted(demo.arrays),
+        "seed": demo_seed(demo.metadata),
+        "stream_health": demo.metadata.get("stream_health", {}),
+        "action_space": demo.metadata.get("action_space"),
         "warnings": demo.warnings,
+        "_statistics": demo.metadata.get("statistics", {}),
     }
+
+
+def demo_seed(metadata: dict[str, Any]) -> int | None:
+    """The scene seed a simulated demo was recorded with (None when not recorded)."""
+    sim = (metadata.get("config") or {}).get("sim_robot") or {}
+    for key in ("episode_seed", "seed"):
+        if isinstance(sim.get(key), int):
+            return int(sim[key])
+    return None
 
 
 def write_index(
@@ -113,13 +127,16 @@ def write_index(
     demos: Sequence[dict[str, Any]],
     failed: Sequence[dict[str, str]],
     settings: dict[str, Any],
+    dataset: dict[str, Any] | None = None,
 ) -> Path:
-    """Write ``index.json`` (demonstrations in input order, failed bags, export settings)."""
+    """Write ``index.json`` (export settings, the dataset's ``action_space`` and
+    ``statistics``, demonstrations in input order, failed bags)."""
     path = out_dir / INDEX_NAME
     doc = {
         "export_version": EXPORT_VERSION,
         "settings": settings,
-        "demos": list(demos),
+        **_jsonable(dataset or {}),
+        "demos": [{k: v for k, v in d.items() if not k.startswith("_")} for d in demos],
         "failed": list(failed),
     }
     path.write_text(json.dumps(doc, indent=2) + "\n")
@@ -135,36 +152,73 @@ def hdf5_obs_name(key: str) -> str:
 
 
 def write_hdf5_demo(demo: Demo, path: Path) -> None:
-    """Write one demonstration as a robomimic ``demo`` group in its own file (group ``demo``)."""
+    """Write one demonstration as a robomimic ``demo`` group in its own file (group ``demo``).
+
+    The image ``next_obs`` are left out: :func:`merge_hdf5` links them in the dataset file.
+    """
     import h5py
 
     with h5py.File(path, "w") as f:
-        write_hdf5_group(demo, f.create_group("demo"))
+        write_hdf5_group(demo, f.create_group("demo"), link_images=False)
 
 
-def write_hdf5_group(demo: Demo, g: Any) -> None:
+def _next(value: np.ndarray) -> np.ndarray:
+    """Row k+1 at row k; the last row repeats (the state after the last action)."""
+    if len(value) == 0:
+        return value
+    return np.concatenate([value[1:], value[-1:]], axis=0)
+
+
+def link_next_images(g: Any) -> None:
+    """``next_obs/<image>`` as virtual datasets over ``obs/<image>`` shifted by one row.
+
+    The frames are stored once; robomimic (``load_next_obs=True``) reads the virtual datasets
+    like any other. (Re)made after a group is copied into the dataset file, since a virtual
+    dataset names its source by path.
+    """
+    import h5py
+
+    for name, obs in g["obs"].items():
+        if obs.ndim != 4:
+            continue
+        target = f"next_obs/{name}"
+        if target in g:
+            del g[target]
+        n = obs.shape[0]
+        layout = h5py.VirtualLayout(shape=obs.shape, dtype=obs.dtype)
+        source = h5py.VirtualSource(".", obs.name, shape=obs.shape)
+        if n > 1:
+            layout[: n - 1] = source[1:n]
+        if n > 0:
+            layout[n - 1] = source[n - 1]
+        g.create_virtual_dataset(target, layout)
+
+
+def write_hdf5_group(demo: Demo, g: Any, link_images: bool = True) -> None:
     """Write one demonstration into the (empty) h5py group ``g`` (robomimic layout).
 
     Images are chunked one frame per chunk, the way they are read for training.
     """
     a = demo.arrays
     for key, value in a.items():
-        if key == "success":
+        if key in ("success", "actions", "states"):
             continue
         if key.startswith("obs/"):
-            name = "obs/" + hdf5_obs_name(key)
+            name = hdf5_obs_name(key)
             if value.ndim == 4:
-                g.create_dataset(name, data=value, chunks=(1, *value.shape[1:]))
+                g.create_dataset("obs/" + name, data=value, chunks=(1, *value.shape[1:]))
             else:
-                g.create_dataset(name, data=value)
+                g.create_dataset("obs/" + name, data=value)
+                g.create_dataset("next_obs/" + name, data=_next(value))
         elif key.startswith("actions/"):
             g.create_dataset("action_dict/" + key.removeprefix("actions/"), data=value)
         else:
             g.create_dataset(key, data=value)
+    if link_images:
+        link_next_images(g)
     n = demo.num_samples
-    g.create_dataset(
-        "actions", data=np.concatenate([a["actions/vices"], a["actions/gripper"][:, None]], 1)
-    )
+    g.create_dataset("actions", data=a["actions"])
+    g.create_dataset("states", data=a["states"])
     rewards = a["task/success"].astype(np.float64) if "task/success" in a else np.zeros(n)
     g.create_dataset("rewards", data=rewards)
     dones = np.zeros(n, dtype=np.uint8)
@@ -176,24 +230,75 @@ def write_hdf5_group(demo: Demo, g: Any) -> None:
     g.attrs["success"] = bool(a["success"])
     g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
     g.attrs["impedance_requirements"] = json.dumps(demo.metadata.get("impedance_requirements"))
+    g.attrs["stream_health"] = json.dumps(_jsonable(demo.metadata.get("stream_health", {})))
+
+
+def set_dataset_attrs(path: Path, extra: dict[str, Any]) -> None:
+    """Add ``data`` attributes (JSON) to a finished dataset file."""
+    import h5py
+
+    with h5py.File(path, "r+") as f:
+        for key, value in extra.items():
+            f["data"].attrs[key] = json.dumps(_jsonable(value))
+
+
+def renormalize_hdf5_group(g: Any, space: ActionSpace) -> dict[str, Any]:
+    """Rewrite a written group's ``actions`` with the bounds ``space`` (from its action_dict);
+    returns the new statistics of ``actions``."""
+    meta = json.loads(g.attrs["metadata"])
+    demo = Demo(
+        "", Path(""), {k: g["action_dict/" + k][()] for k in ("pose", "stiffness", "gripper")}, meta
+    )
+    demo.arrays = {"actions/" + k: v for k, v in demo.arrays.items()}
+    set_normalized_actions(demo, space)
+    g["actions"][...] = demo.arrays["actions"]
+    g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
+    return demo.metadata["statistics"]["actions"]
+
+
+def renormalize_npz(path: Path, space: ActionSpace) -> dict[str, Any]:
+    """Rewrite a written demo file with its ``actions`` normalised by ``space``; returns the
+    new statistics of ``actions``."""
+    with np.load(path, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    demo = Demo(path.stem, Path(meta.get("source_bag", "")), arrays, meta)
+    set_normalized_actions(demo, space)
+    write_npz(demo, path.parent)
+    return demo.metadata["statistics"]["actions"]
 
 
 def split(
     names: Sequence[str], valid_fraction: float, seed: int = 0
 ) -> tuple[list[str], list[str]]:
-    """A reproducible train/valid split of demo names (valid gets ``round(n * fraction)``)."""
+    """A reproducible train/valid split of demo names.
+
+    ``valid`` gets ``round(n * fraction)`` demos, at least one and at most ``n - 1`` when there
+    are two or more demos and the fraction is positive.
+    """
     n = len(names)
     n_valid = int(round(n * valid_fraction)) if n > 1 else 0
+    if n > 1 and valid_fraction > 0:
+        n_valid = min(max(n_valid, 1), n - 1)  # robomimic's filter "valid" needs a demo
     perm = np.random.default_rng(seed).permutation(n)
     valid = sorted((names[i] for i in perm[:n_valid]), key=names.index)
     train = [x for x in names if x not in set(valid)]
     return train, valid
 
 
-def _finish_hdf5(f: Any, names: list[str], total: int, env_args: dict[str, Any], vf: float) -> None:
+def _finish_hdf5(
+    f: Any,
+    names: list[str],
+    total: int,
+    env_args: dict[str, Any],
+    vf: float,
+    extra: dict[str, Any] | None = None,
+) -> None:
     data = f["data"]
     data.attrs["total"] = total
     data.attrs["env_args"] = json.dumps(env_args)
+    for key, value in (extra or {}).items():
+        data.attrs[key] = json.dumps(_jsonable(value))
     data.attrs["date"] = datetime.date.today().isoformat()
     data.attrs["export_version"] = EXPORT_VERSION
     train, valid = split(names, vf)
@@ -202,7 +307,11 @@ def _finish_hdf5(f: Any, names: list[str], total: int, env_args: dict[str, Any],
 
 
 def merge_hdf5(
-    parts: Sequence[Path], out: Path, env_args: dict[str, Any], valid_fraction: float
+    parts: Sequence[Path],
+    out: Path,
+    env_args: dict[str, Any],
+    valid_fraction: float,
+    extra: dict[str, Any] | None = None,
 ) -> list[str]:
     """Merge per-demo part files (in order) into one robomimic file ``out``.
 
@@ -211,6 +320,7 @@ def merge_hdf5(
         out: The dataset file (replaced).
         env_args: robomimic's ``data.attrs['env_args']`` (stored as JSON).
         valid_fraction: Fraction of demos in ``mask/valid``.
+        extra: More ``data`` attributes (each stored as JSON).
 
     Returns:
         The demo names (``demo_0`` ...).
@@ -227,8 +337,9 @@ def merge_hdf5(
             with h5py.File(part, "r") as src:
                 src.copy(src["demo"], data, name=name)
                 total += int(src["demo"].attrs["num_samples"])
+            link_next_images(data[name])
             names.append(name)
-        _finish_hdf5(f, names, total, env_args, valid_fraction)
+        _finish_hdf5(f, names, total, env_args, valid_fraction, extra)
     tmp.replace(out)
     return names
 
@@ -264,9 +375,11 @@ class Hdf5Dataset:
         self.total += demo.num_samples
         return name
 
-    def finish(self, env_args: dict[str, Any], valid_fraction: float) -> list[str]:
+    def finish(
+        self, env_args: dict[str, Any], valid_fraction: float, extra: dict[str, Any] | None = None
+    ) -> list[str]:
         """Complete and rename the file; returns the demo names."""
-        _finish_hdf5(self.file, self.names, self.total, env_args, valid_fraction)
+        _finish_hdf5(self.file, self.names, self.total, env_args, valid_fraction, extra)
         self.file.close()
         self.tmp.replace(self.out)
         return self.names

@@ -77,6 +77,9 @@ DEFAULTS: dict[str, Any] = {
     "task": "",
     "operator": "",
     "config": {},
+    "config_params": [
+        "sim_robot", "teleop", "scripted_operator", "sim_cameras", "m5_bridge", "aruco_tracker",
+    ],
 }
 
 
@@ -136,6 +139,12 @@ class DemoRecorderNode:
             space falls below a quarter of it). ~queue_size (int, 2000), ~image_queue_size (int, 100).
         ~status_rate (float, Hz, 2). ~record_tf (bool, false).
         ~task, ~operator (str). ~config (any: stored in the metadata as is).
+        ~config_params (list of str): parameter namespaces copied into the metadata's
+            ``config`` at each start (seed, scene and controller settings of the session).
+
+    Latched topics (``teleop/gripper``, ``interface/connected``): the last message received
+    before a demonstration starts is written at its start, so a bag holds the gripper command in
+    force from its first sample on.
     """
 
     def __init__(self) -> None:
@@ -168,6 +177,8 @@ class DemoRecorderNode:
         self.task = p["task"]
         self.operator = p["operator"]
         self.config = p["config"]
+        self.config_params = [str(n) for n in p["config_params"]]
+        self.latched: dict[str, tuple[bytes, dict[str, str]]] = {}
         root = Path(__file__).resolve().parents[4]
         self.git = git_revision(root)
 
@@ -256,7 +267,7 @@ class DemoRecorderNode:
                 path=path,
                 task=self.task,
                 operator=self.operator,
-                config=self.config,
+                config=self._config_snapshot(),
                 git=self.git,
                 ros_time=now.to_sec(),
                 wall_time=wall,
@@ -265,6 +276,8 @@ class DemoRecorderNode:
                 image_downscale=self.factor,
             )
             self._write_meta(meta, now)
+            for topic, (buff, header) in self.latched.items():
+                self._write_raw(topic, buff, header, now)
             self._flush_locked()
         rospy.loginfo("recording demonstration to %s (%s)", active, reason)
         self._publish_status()
@@ -311,29 +324,48 @@ class DemoRecorderNode:
             if topic not in self.recorded:
                 return
         with self.lock:
+            header = msg._connection_header
+            if header.get("latching", "0") == "1":
+                self.latched[topic] = (msg._buff, header)
             if self.bag is None:
                 return
-            header = msg._connection_header
-            name = topic
+            self._write_raw(topic, msg._buff, header, now)
+
+    def _config_snapshot(self) -> Any:
+        """``~config`` plus the parameters of ``~config_params`` (by their last name)."""
+        out = dict(self.config) if isinstance(self.config, dict) else {"config": self.config}
+        for name in self.config_params:
+            resolved = rospy.resolve_name(name)
             try:
-                self.bag.write(
-                    name,
-                    (header["type"], msg._buff, header["md5sum"], None),
-                    now,
-                    raw=True,
-                    connection_header={
-                        "topic": name,
-                        "type": header["type"],
-                        "md5sum": header["md5sum"],
-                        "message_definition": header["message_definition"],
-                        "callerid": header.get("callerid", ""),
-                        "latching": header.get("latching", "0"),
-                    },
-                )
-            except Exception as err:  # never let one message kill the recording
-                rospy.logerr_throttle(5.0, f"recorder: cannot write {name}: {err}")
-                return
-            self.counts[name] = self.counts.get(name, 0) + 1
+                if rospy.has_param(resolved):
+                    out[resolved.rstrip("/").rsplit("/", 1)[-1]] = rospy.get_param(resolved)
+            except (rospy.ROSException, OSError) as err:
+                rospy.logwarn_throttle(5.0, f"recorder: cannot read {resolved}: {err}")
+        return out
+
+    def _write_raw(self, topic: str, buff: bytes, header: dict[str, str], now: Any) -> None:
+        """Write one raw message (lock held, bag open)."""
+        assert self.bag is not None
+        name = topic
+        try:
+            self.bag.write(
+                name,
+                (header["type"], buff, header["md5sum"], None),
+                now,
+                raw=True,
+                connection_header={
+                    "topic": name,
+                    "type": header["type"],
+                    "md5sum": header["md5sum"],
+                    "message_definition": header["message_definition"],
+                    "callerid": header.get("callerid", ""),
+                    "latching": header.get("latching", "0"),
+                },
+            )
+        except Exception as err:  # never let one message kill the recording
+            rospy.logerr_throttle(5.0, f"recorder: cannot write {name}: {err}")
+            return
+        self.counts[name] = self.counts.get(name, 0) + 1
 
     def _on_image(self, msg: Image, topic: str) -> None:
         now = rospy.Time.now()

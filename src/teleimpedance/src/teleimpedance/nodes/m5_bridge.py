@@ -34,6 +34,7 @@ from teleimpedance.rosserial.session import (
     HostSession,
     SessionConfig,
 )
+from teleimpedance.rosserial.timebase import DeviceTimebase, restamp
 
 NO_DEVICE_WARNING_S = 5.0  # [s] without any device connection, say so once
 
@@ -203,6 +204,7 @@ class _Link:
     deferred: list[tuple[str, TopicInfo, Any]] = field(default_factory=list)  # until admitted
     started: float = 0.0  # monotonic time of the connection [s]
     released: bool = False  # its candidate slot (~max_pending) was given back
+    timebases: dict[str, DeviceTimebase] = field(default_factory=dict)  # per stamped topic
 
 
 class _LinkHandler:
@@ -759,6 +761,10 @@ class M5Bridge:
                     f"with {violation} (dropped; further ones only counted in out_of_range)",
                 )
                 return True
+        if getattr(cls, "_has_header", False):
+            # One time base: the device's stamp becomes host ROS time (rosserial/timebase.py).
+            clock = link.timebases.setdefault(topic, DeviceTimebase())
+            payload = restamp(payload, clock, rospy.Time.now().to_nsec(), time.monotonic_ns())
         if self.config.batch_publish:
             link.pending.setdefault(topic, []).append(payload)
             return True

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import copy
 import threading
 import time
 import warnings
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -17,7 +15,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
-from teleimpedance.params import params_from_defaults
+from teleimpedance.params import deep_merge, params_from_defaults
 from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
@@ -38,17 +36,6 @@ NODE_DEFAULTS: dict[str, Any] = {
     "publish_object_tf": True,
     "publisher_queue_size": 0,
 }
-
-
-def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with every key of ``over`` replacing it (mappings merged recursively)."""
-    out = copy.deepcopy(dict(base))
-    for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
 
 
 def fill_pose(msg: Pose, position: np.ndarray, quaternion: np.ndarray) -> None:
@@ -134,6 +121,8 @@ class SimRobotNode:
                     rospy.logwarn(f"sim_robot: {warning}")
         self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
         self.resets = 0
+        # The seed of the scene now in the sim (the recorder copies it into each demo's metadata).
+        rospy.set_param("~episode_seed", self.seed)
         rospy.set_param(node["robot_description_param"], scene.robot_urdf_text(config.scene))
 
         self._lock = threading.Lock()
@@ -279,6 +268,7 @@ class SimRobotNode:
                 self.resets += 1
                 seed = self.seed + self.resets if self.seed >= 0 else None
                 sim.reset(seed, keep_time=True)  # the ROS clock never goes backwards
+                rospy.set_param("~episode_seed", -1 if seed is None else seed)
                 self._reset_done.set()
             self._apply_inputs()
             sim.step(1)
