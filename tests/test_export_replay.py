@@ -93,7 +93,13 @@ def record_closed_loop(bag: Path) -> bool:
         def put(topic, t, msg):
             w.write(conns[topic], T0 + round(t * 1e9), store.serialize_ros1(msg, topics[topic]))
 
-        put("/demo/metadata", 0.0, T["std_msgs/msg/String"](data=json.dumps({"seed": SEED})))
+        # What demo_recorder stores: the session's sim_robot parameters (seed and scene).
+        meta = {"config": {"sim_robot": {**sim_cfg, "seed": SEED, "episode_seed": SEED}}}
+        put("/demo/metadata", 0.0, T["std_msgs/msg/String"](data=json.dumps(meta)))
+        # As in a ROS session, no teleop/gripper message before the operator's first press:
+        # the export must not turn those rows into "closed" (the replay would miss the grasp).
+        first_close = next(i for i, e in enumerate(log) if e[0] == "grip" and e[2]["closed"])
+        log = [e for i, e in enumerate(log) if e[0] != "grip" or i >= first_close]
         for kind, t, d in log:
             h = header(t)
             if kind == "state":
@@ -138,16 +144,23 @@ def demo_bag(tmp_path_factory) -> Path:
 
 
 def test_replay_of_a_successful_demo_succeeds_again(demo_bag, tmp_path, capsys):
-    """Export at the command rate, replay the npz dataset through the CLI, once."""
+    """Export at the camera rate, replay the npz dataset through the CLI with no --seed: the
+    seed and the scene come from the metadata; the gripper stays open until its first command."""
     from teleimpedance.export.cli import main as export_main
 
     out = tmp_path / "ds"
-    assert export_main([str(demo_bag), "-o", str(out), "--no-progress", "--rate", "100"]) == 0
+    assert export_main([str(demo_bag), "-o", str(out), "--no-progress", "--rate", "30"]) == 0
     with np.load(out / "expert.npz") as f:
         arrays = {k: f[k] for k in f.files}
     assert arrays["success"].item() is True
-    assert replay_main([str(out), "--seed", str(SEED)]) == 0
+    first_cmd = int(np.argmax(arrays["actions/gripper"] > 0.5))
+    assert first_cmd > 0 and not arrays["actions/gripper"][:first_cmd].any()
+    measured = arrays["obs/gripper"].sum(axis=1)
+    np.testing.assert_array_equal(arrays["actions/gripper_width"][:5], measured[:5])
+    assert measured[0] > 0.07  # open at the start
+    assert replay_main([str(out)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert f"(seed {SEED})" in line
     assert "recorded success=True replay success=True (consistent)" in line
     rms_mm = float(line.split("EE RMS deviation ")[1].split(" mm")[0])
     peg_mm = float(line.split("final peg error ")[1].split(" mm")[0])

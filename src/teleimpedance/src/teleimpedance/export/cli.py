@@ -27,6 +27,7 @@ import numpy as np
 
 from teleimpedance.action_space import ACTION_NAMES, ActionSpace
 from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, convert, demo_name
+from teleimpedance.export.lerobot_writer import LEROBOT_DIR, LeRobotExport, LeRobotUnavailable
 from teleimpedance.export.stats import combine
 from teleimpedance.export.writers import (
     HDF5_NAME,
@@ -94,11 +95,13 @@ def _write(
     part_dir: Path | None,
     fmt: str,
     compress: bool,
-    dataset: Hdf5Dataset | None = None,
+    dataset: Any = None,
 ) -> dict[str, Any]:
     """Write one converted demonstration; returns its index entry."""
-    if dataset is not None:
+    if isinstance(dataset, Hdf5Dataset):
         return summary(demo, f"{HDF5_NAME}:data/{dataset.add(demo)}")
+    if dataset is not None:  # LeRobotExport
+        return summary(demo, dataset.add(demo))
     if fmt == "npz":
         file = write_npz(demo, out_dir, compress=compress).name
     else:
@@ -157,7 +160,7 @@ def _collect(
     i, fut = writing
     try:
         results[i] = fut.result()
-    except OSError as err:
+    except (OSError, ValueError) as err:
         results[i] = {
             "error": f"{bags[i]}: writing its demonstration failed: {err}",
             "source_bag": str(bags[i]),
@@ -168,11 +171,17 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line parser."""
     p = argparse.ArgumentParser(
         prog="teleimpedance-export",
-        description="Convert demonstration bags into a numpy (npz) or robomimic (HDF5) dataset.",
+        description="Convert demonstration bags into a numpy (npz), robomimic (HDF5) or LeRobot "
+        "dataset.",
     )
     p.add_argument("inputs", nargs="+", metavar="BAG_OR_DIR", help="bags, or directories of bags")
     p.add_argument("-o", "--output", required=True, type=Path, help="output directory")
-    p.add_argument("--format", choices=("npz", "hdf5"), default="npz", help="default: npz")
+    p.add_argument(
+        "--format",
+        choices=("npz", "hdf5", "lerobot"),
+        default="npz",
+        help="default: npz (lerobot: needs the [lerobot] extra; an integer --rate)",
+    )
     p.add_argument(
         "--rate", type=float, default=DEFAULT_RATE_HZ, help="sample rate [Hz] (default: 30)"
     )
@@ -268,7 +277,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
     """Convert ``bags`` into ``out`` (OSErrors of the output directory propagate)."""
     out.mkdir(parents=True, exist_ok=True)
-    target = out / (INDEX_NAME if args.format == "npz" else HDF5_NAME)
+    target = out / {"npz": INDEX_NAME, "hdf5": HDF5_NAME, "lerobot": LEROBOT_DIR}[args.format]
     if target.exists() and not args.force:
         print(f"error: {target} exists (use --force to overwrite)", file=sys.stderr)
         return 2
@@ -276,7 +285,17 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
     # HDF5 from one process: demos go straight into the dataset file; from several: per-demo
     # part files merged (copied) into it at the end.
     sequential = args.jobs == 1 or len(bags) == 1
-    direct = Hdf5Dataset(out / HDF5_NAME) if args.format == "hdf5" and sequential else None
+    direct: Any = None
+    if args.format == "lerobot":
+        # lerobot writes from this process; the bags are converted one after the other.
+        try:
+            direct = LeRobotExport(out, args.rate)
+        except (LeRobotUnavailable, ValueError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        args.jobs = 1
+    elif args.format == "hdf5" and sequential:
+        direct = Hdf5Dataset(out / HDF5_NAME)
     part_dir = None
     if args.format == "hdf5" and direct is None:
         part_dir = Path(tempfile.mkdtemp(prefix=".parts-", dir=out))
@@ -310,6 +329,14 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
         if args.format == "npz":
             for d in stale:
                 d["_statistics"]["actions"] = renormalize_npz(out / d["file"], space)
+        elif args.format == "lerobot":
+            if stale:  # episodes already encoded: LeRobot has no in-place rewrite
+                for d in stale:
+                    LOG.warning(
+                        "%s: actions normalised with its own bounds %s (the dataset's are in "
+                        "meta/teleimpedance.json)", d["name"], d["action_space"],
+                    )
+                stale = []
         elif demos:
             import h5py
 
@@ -326,7 +353,11 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
             "statistics": combine(d.pop("_statistics") for d in demos),
             "rate_hz": args.rate,
         }
-        if direct is not None:
+        if isinstance(direct, LeRobotExport):
+            if demos:
+                direct.finish(dataset_info)
+            direct.abort()  # no-op after finish
+        elif direct is not None:
             if demos:
                 direct.finish(env_args, args.valid_fraction, dataset_info)
             direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
@@ -348,7 +379,7 @@ def _run(
     names: list[str],
     out: Path,
     part_dir: Path | None,
-    direct: Hdf5Dataset | None = None,
+    direct: Any = None,
 ) -> list[dict[str, Any]]:
     from tqdm import tqdm
 

@@ -19,6 +19,7 @@ import numpy as np
 from teleimpedance.export.msgdefs import register_types
 
 T0_NS = 1_700_000_000_000_000_000
+FRAMES = 16  # distinct smooth frames (cycled)
 
 
 @dataclass(frozen=True)
@@ -67,15 +68,30 @@ def quat(k: int) -> list[float]:
     return [0.0, 0.0, float(np.sin(a)), float(np.cos(a))]
 
 
+def smooth_frame(k: int, width: int, height: int) -> np.ndarray:
+    """A smooth colour gradient that moves with ``k`` (survives lossy video coding)."""
+    y, x = np.mgrid[0:height, 0:width].astype(np.float64)
+    r = 127.5 + 100.0 * np.sin(2 * np.pi * (x / width + 0.05 * k))
+    g = 127.5 + 100.0 * np.cos(2 * np.pi * (y / height + 0.03 * k))
+    b = np.full_like(x, (40 + 10 * k) % 256)
+    return np.stack([r, g, b], axis=2).astype(np.uint8)
+
+
 @dataclass
 class _Builder:
     store: Any
     width: int = 320
     height: int = 240
+    smooth: bool = False
     frames: list[bytes] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         rng = np.random.default_rng(0)
+        if self.smooth:
+            self.frames = [
+                smooth_frame(k, self.width, self.height).tobytes() for k in range(FRAMES)
+            ]
+            return
         self.frames = [
             rng.integers(0, 255, (self.height, self.width, 3), dtype=np.uint8).tobytes()
             for _ in range(4)
@@ -164,9 +180,9 @@ class _Builder:
         raise ValueError(m)
 
 
-def image(k: int, width: int = 320, height: int = 240) -> np.ndarray:
+def image(k: int, width: int = 320, height: int = 240, smooth: bool = False) -> np.ndarray:
     """The image message ``k`` of a camera stream carries (H, W, 3)."""
-    b = _Builder(store=None, width=width, height=height)
+    b = _Builder(store=None, width=width, height=height, smooth=smooth)
     return np.frombuffer(b.frames[k % len(b.frames)], dtype=np.uint8).reshape(height, width, 3)
 
 
@@ -182,6 +198,7 @@ def write_bag(
     fast: bool = False,
     image_size: tuple[int, int] = (320, 240),
     progress: Callable[[int], None] | None = None,
+    smooth_images: bool = False,
 ) -> dict[str, list[int]]:
     """Write a synthetic demonstration bag with rosbags' Writer.
 
@@ -196,6 +213,7 @@ def write_bag(
         image_size: Camera image width, height [px].
         fast: Serialise one message per stream and patch the header stamp (benchmarks).
         progress: Called with the number of messages written, now and then.
+        smooth_images: Smooth moving gradients instead of noise (for lossy video formats).
 
     Returns:
         The stamps written, per topic.
@@ -206,7 +224,7 @@ def write_bag(
     store = get_typestore(Stores.ROS1_NOETIC)
     register_types(store)
     streams = streams if streams is not None else default_streams()
-    builder = _Builder(store, *image_size)
+    builder = _Builder(store, *image_size, smooth=smooth_images)
     events: list[tuple[int, int, int]] = []
     for si, s in enumerate(streams):
         n = int(duration_s * 1e9 // s.period_ns)
