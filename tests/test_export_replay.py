@@ -143,6 +143,7 @@ def demo_bag(tmp_path_factory) -> Path:
     return bag
 
 
+@pytest.mark.timeout(900)  # the expert's closed loop plus a replay: ~6 min on a loaded 2-core VM
 def test_replay_of_a_successful_demo_succeeds_again(demo_bag, tmp_path, capsys):
     """Export at the camera rate, replay the npz dataset through the CLI with no --seed: the
     seed and the scene come from the metadata; the gripper stays open until its first command."""
