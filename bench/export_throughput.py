@@ -6,9 +6,9 @@ default, ``--image-size 320x240`` for full resolution; interface state 100 Hz, g
 task status), syncs them to disk, then measures in one run:
 
 1. the disk's sustained write speed (512 MB written and fdatasync'd);
-2. baseline (read and deserialise every message with rosbags, one process) and
-   ``teleimpedance-export --format npz --jobs 1`` alternately, in both orders, each export also
-   timed until its output is synced to disk;
+2. baseline (read and deserialise every message with rosbags, one process),
+   ``teleimpedance-export --format npz --jobs 1`` and ``--format hdf5 --jobs 1`` alternately, in
+   both orders, each export also timed until its output is synced to disk;
 3. the export into RAM (tmpfs: what it costs without the disk), and ``--no-images``;
 4. ``--jobs 2`` (both cores), extrapolated linearly to one hour of data, against the time the
    disk needs to write one hour of dataset.
@@ -52,7 +52,7 @@ def _export(work: Path, out: Path, *extra: str) -> tuple[float, float, int]:
     assert rc == 0
     os.sync()
     synced = time.perf_counter() - t
-    size = sum(f.stat().st_size for f in out.glob("*.npz"))
+    size = sum(f.stat().st_size for f in out.glob("*") if f.suffix in (".npz", ".hdf5"))
     shutil.rmtree(out)
     return done, synced, size
 
@@ -115,31 +115,39 @@ def main() -> None:
 
         read_all(bags[:1])  # warm the page cache the same way for both
         # Baseline and export alternately, both orders (page cache and machine load drift).
-        base, one, one_sync = [], [], []
+        base, one, one_sync, h5, h5_sync = [], [], [], [], []
         out_size = 0
         for order in ("baseline first", "export first"):
             pair = {}
-            for what in ("b", "e") if order == "baseline first" else ("e", "b"):
+            for what in ("b", "e", "h") if order == "baseline first" else ("h", "e", "b"):
                 if what == "b":
                     t = time.perf_counter()
                     n = read_all(bags)
                     pair["b"] = time.perf_counter() - t
-                else:
+                elif what == "e":
                     pair["e"], pair["s"], out_size = _export(work, work / "out1", *ds)
+                else:
+                    pair["h"], pair["hs"], _ = _export(
+                        work, work / "out5", "--format", "hdf5", *ds
+                    )
             base.append(pair["b"])
             one.append(pair["e"])
             one_sync.append(pair["s"])
+            h5.append(pair["h"])
+            h5_sync.append(pair["hs"])
             print(
                 f"{order}: baseline rosbags read+deserialise {n} messages {pair['b']:.2f} s "
                 f"({size / pair['b'] / 1e6:.0f} MB/s); export npz --jobs 1 {pair['e']:.2f} s "
                 f"({pair['s']:.2f} s with its {out_size / 1e9:.2f} GB synced to disk); "
                 f"RATIO {pair['b'] / pair['e']:.2f} (synced {pair['b'] / pair['s']:.2f}); "
-                f"load {os.getloadavg()[0]:.1f}"
+                f"export hdf5 --jobs 1 {pair['h']:.2f} s, RATIO {pair['b'] / pair['h']:.2f} "
+                f"(synced {pair['b'] / pair['hs']:.2f}); load {os.getloadavg()[0]:.1f}"
             )
         print(
-            f"RATIO export speed / read+deserialise speed (--jobs 1, mean of both orders) = "
-            f"{sum(base) / sum(one):.2f} (target >= 0.7); with the output synced to disk "
-            f"{sum(base) / sum(one_sync):.2f}"
+            f"RATIO export speed / read+deserialise speed (--jobs 1, mean of both orders): "
+            f"npz {sum(base) / sum(one):.2f}, hdf5 {sum(base) / sum(h5):.2f} (target >= 0.7 "
+            f"for both); with the output synced to disk npz {sum(base) / sum(one_sync):.2f}, "
+            f"hdf5 {sum(base) / sum(h5_sync):.2f}"
         )
         floor = out_size / rate
         print(
