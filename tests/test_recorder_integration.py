@@ -342,3 +342,45 @@ def test_refuses_to_start_when_the_disk_is_nearly_full(start_node, session, tmp_
     r = rospy.ServiceProxy("recorder/start", Trigger)()
     assert r.success is False and "min_free_space_mb" in r.message
     assert not list(tmp_path.glob("*.bag*")) and rec.alive()
+
+
+def test_start_writes_the_parameter_snapshot_and_the_latched_messages(test_node, start_node, tmp_path):
+    """Provenance and the gripper in force: at a start the recorder copies the parameter
+    namespaces of ~config_params into the metadata's config and writes the last message of each
+    latched topic it received before (teleop/gripper is latched: its command holds from t=0)."""
+    import rospy
+    from std_srvs.srv import Trigger
+
+    from teleimpedance_msgs.msg import GripperCommand
+
+    ns = "/t_prov"
+    rospy.set_param(f"{ns}/sim_robot", {"seed": 7, "episode_seed": 8, "scene": {"hole_x": 0.5}})
+    grip = rospy.Publisher(f"{ns}/teleop/gripper", GripperCommand, queue_size=1, latch=True)
+    grip.publish(GripperCommand(closed=True, width=0.01, force=40.0))
+    start_node(
+        "demo_recorder",
+        name="recorder_prov",
+        args=[f"__ns:={ns}"],
+        params={"output_dir": str(tmp_path), "topics": ["teleop/gripper"], "image_topics": [],
+                "config_params": ["sim_robot", "missing_node"], "min_free_space_mb": 1},
+    )  # fmt: skip
+    rospy.wait_for_service(f"{ns}/recorder/start", timeout=30)
+    time.sleep(1.0)  # the latched message reaches the recorder before the start
+    assert rospy.ServiceProxy(f"{ns}/recorder/start", Trigger)().success
+    time.sleep(0.5)
+    assert rospy.ServiceProxy(f"{ns}/recorder/stop", Trigger)().success
+    grip.unregister()
+    rospy.delete_param(ns)
+    bag = next(tmp_path.glob("*.bag"))
+    from teleimpedance.export.bagio import open_bag
+
+    with open_bag(bag) as src:
+        by_topic = {c.id: c.topic for c in src.connections}
+        msgs = [(by_topic[cid], raw) for cid, _t, raw in src.messages(set(by_topic))]
+    metas = [json.loads(raw[4:].decode()) for topic, raw in msgs if topic.endswith("metadata")]
+    config = metas[0]["config"]
+    assert config["sim_robot"] == {"seed": 7, "episode_seed": 8, "scene": {"hole_x": 0.5}}
+    assert "missing_node" not in config
+    grips = [raw for topic, raw in msgs if topic == f"{ns}/teleop/gripper"]
+    assert len(grips) == 1  # published once, before the start: written at the start
+    assert grips[0][-17] == 1  # closed (bool before width and force, two float64)
