@@ -3,7 +3,8 @@
 Statistics are per dimension of a key's last axis (an (N, 7) key has 7 means); images are
 per colour channel, in pixel units (0..255), estimated from up to :data:`IMAGE_FRAMES` evenly
 spaced frames of each demonstration (all pixels of those frames). Boolean keys count as 0/1.
-Non-finite values are left out of the sums (``count`` says how many values entered).
+Non-finite values are left out of the sums (``count`` says how many values entered); a dimension
+with no finite value has None (JSON null) for its mean, std, min and max.
 A dataset's statistics combine its demonstrations' exactly (count-weighted moments), so they
 equal the statistics of all samples concatenated, up to rounding.
 """
@@ -16,6 +17,11 @@ from typing import Any
 import numpy as np
 
 IMAGE_FRAMES = 100
+
+
+def _listed(values: np.ndarray) -> list[float | None]:
+    """JSON-ready: non-finite values (no finite sample in a dimension) become None."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(values, dtype=np.float64)]
 SKIPPED = ("time", "success")
 
 
@@ -42,11 +48,11 @@ def key_statistics(value: np.ndarray, image: bool = False) -> dict[str, list[flo
     lo = np.where(ok, x, np.inf).min(axis=0)
     hi = np.where(ok, x, -np.inf).max(axis=0)
     return {
-        "count": count.astype(float).tolist(),
-        "mean": mean.tolist(),
-        "std": np.sqrt(var).tolist(),
-        "min": lo.tolist(),
-        "max": hi.tolist(),
+        "count": _listed(count),
+        "mean": _listed(mean),
+        "std": _listed(np.sqrt(var)),
+        "min": _listed(lo),
+        "max": _listed(hi),
     }
 
 
@@ -72,6 +78,7 @@ def combine(per_demo: Iterable[Mapping[str, Mapping[str, list[float]]]]) -> dict
             s = np.nan_to_num(np.asarray(st["std"], dtype=np.float64))
             lo = np.asarray(st["min"], dtype=np.float64)
             hi = np.asarray(st["max"], dtype=np.float64)
+            lo, hi = np.where(np.isnan(lo), np.inf, lo), np.where(np.isnan(hi), -np.inf, hi)
             if key not in acc:
                 acc[key] = [n, n * m, n * (s**2 + m**2), lo, hi]
                 continue
@@ -89,10 +96,10 @@ def combine(per_demo: Iterable[Mapping[str, Mapping[str, list[float]]]]) -> dict
             mean = s1 / n
             std = np.sqrt(np.maximum(s2 / n - mean**2, 0.0))
         out[key] = {
-            "count": n.tolist(),
-            "mean": mean.tolist(),
-            "std": std.tolist(),
-            "min": lo.tolist(),
-            "max": hi.tolist(),
+            "count": _listed(n),
+            "mean": _listed(mean),
+            "std": _listed(std),
+            "min": _listed(lo),
+            "max": _listed(hi),
         }
     return out
