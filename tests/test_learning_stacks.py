@@ -55,6 +55,8 @@ def make_bags(folder: Path, n: int, seconds: float = 2.0, smooth: bool = False) 
         )
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_robomimic_loads_the_hdf5_at_its_defaults(tmp_path: Path) -> None:
     """SequenceDataset at its defaults (load_next_obs=True), cache modes all and low_dim, filter
     keys train and valid; get_dataset_info.py exits 0; robomimic's samples equal the npz."""
@@ -71,6 +73,8 @@ def test_robomimic_loads_the_hdf5_at_its_defaults(tmp_path: Path) -> None:
     assert counts["all/train"] + counts["all/valid"] == total
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
 def test_lerobot_loads_its_export_and_agrees_with_the_npz(tmp_path: Path) -> None:
     """--format lerobot (run in the learning venv, where lerobot is installed) loads back with
     LeRobotDataset offline; state, action, wrench, task and video frames equal the npz."""

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rosharness import free_port, wait_for
 
 from teleimpedance.export.bagio import open_bag
@@ -33,6 +34,8 @@ def interface_lags(bag: Path) -> tuple[np.ndarray, np.ndarray]:
     return (recv - stamp) / 1e6, stamp
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_interface_stamps_are_host_time_at_a_third_of_real_time(roscore, test_node, start_node, tmp_path):
     import rospy
     from std_srvs.srv import Trigger
