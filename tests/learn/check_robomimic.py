@@ -36,8 +36,8 @@ for cache in ("all", "low_dim"):
         item = ds[len(ds) // 2]
         assert item["actions"].shape == (1, 14), item["actions"].shape
         assert "next_obs" in item and set(item["next_obs"]) == set(obs_names)
-        for k in rgb:  # robomimic's own processing: CHW float in [0, 1]
-            assert item["obs"][k].shape[1] == 3 and item["obs"][k].max() <= 1.0
+        for k in rgb:  # one frame of (H, W, 3), or (3, H, W) once robomimic processed it
+            assert item["obs"][k].ndim == 4 and 3 in (item["obs"][k].shape[1], item["obs"][k].shape[-1])
         # robomimic's view of each demo equals the npz export of the same bag
         for demo in ds.demos:
             bag = Path(ds.hdf5_file[f"data/{demo}"].attrs["source_bag"]).name
@@ -50,6 +50,11 @@ for cache in ("all", "low_dim"):
                 np.testing.assert_allclose(ee, z["obs/ee_pos"], rtol=0, atol=1e-6)
                 nxt = ds[start]["next_obs"]["ee_pos"][0]
                 np.testing.assert_allclose(nxt, z["obs/ee_pos"][1], rtol=0, atol=1e-6)
+                img = np.asarray(ds[start + 1]["obs"]["static_image"][0])
+                ref = z["obs/images/static"][1]
+                if img.shape != ref.shape:  # processed: CHW float in [0, 1]
+                    img = np.transpose(img, (1, 2, 0)) * 255.0
+                np.testing.assert_allclose(img, ref, atol=0.5)
         report[f"{cache}/{split}"] = len(ds)
         del ds
 
