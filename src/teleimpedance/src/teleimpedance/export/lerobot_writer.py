@@ -29,6 +29,7 @@ bag, stream health).
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 from pathlib import Path
@@ -162,6 +163,7 @@ class LeRobotExport:
         """Write one demonstration as the next episode; returns ``lerobot:episode_<i>``."""
         spec = features(demo)
         if self.dataset is None:
+            self.spec = copy.deepcopy(spec)  # lerobot extends the dict it is given
             if self.root.exists():
                 shutil.rmtree(self.root)
             self.dataset = self.LeRobotDataset.create(
@@ -172,9 +174,10 @@ class LeRobotExport:
                 robot_type="franka_panda",
                 use_videos=True,
                 vcodec=self.vcodec,
-                streaming_encoding=True,  # frames go to the encoder, not through PNG files
+                # Not lerobot's streaming_encoding: on this loaded 2-core machine it lost the last
+                # 7 of 44 frames of an episode's video (the next episode's frames were then
+                # decoded in their place). The default path writes PNG frames, then encodes.
             )
-            self.spec = spec
         elif spec != self.spec:
             raise ValueError(
                 f"{demo.name}: its features differ from the first demo's (cameras or image size)"
