@@ -26,6 +26,7 @@ Exit code 0 when every demonstration recorded as successful succeeds again (and,
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
