@@ -23,12 +23,20 @@ from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from teleimpedance.action_space import ACTION_NAMES, ActionSpace
 from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, convert, demo_name
+from teleimpedance.export.lerobot_writer import LEROBOT_DIR, LeRobotExport, LeRobotUnavailable
+from teleimpedance.export.stats import combine
 from teleimpedance.export.writers import (
     HDF5_NAME,
     INDEX_NAME,
     Hdf5Dataset,
     merge_hdf5,
+    renormalize_hdf5_group,
+    renormalize_npz,
+    set_dataset_attrs,
     summary,
     write_hdf5_demo,
     write_index,
@@ -37,10 +45,13 @@ from teleimpedance.export.writers import (
 from teleimpedance.extras import MissingExtraError, require_extra
 
 LOG = logging.getLogger("teleimpedance.export")
-ENV_ARGS = {
-    "env_name": "TeleImpedancePegInHole",
-    "type": "teleimpedance_pybullet",
-    "env_kwargs": {"control": "cartesian_impedance", "action_space": "vices+gripper"},
+# robomimic's env_meta schema: env_name, type (its EnvType: 2 = GYM_TYPE, any env that is not
+# robosuite's), env_kwargs (passed to the env's constructor). "teleimpedance" is ours (ignored
+# by robomimic): what the actions mean.
+ENV_ARGS: dict[str, Any] = {
+    "env_name": "TeleImpedancePegInHole-v0",
+    "type": 2,
+    "env_kwargs": {},
 }
 
 
@@ -84,11 +95,13 @@ def _write(
     part_dir: Path | None,
     fmt: str,
     compress: bool,
-    dataset: Hdf5Dataset | None = None,
+    dataset: Any = None,
 ) -> dict[str, Any]:
     """Write one converted demonstration; returns its index entry."""
-    if dataset is not None:
+    if isinstance(dataset, Hdf5Dataset):
         return summary(demo, f"{HDF5_NAME}:data/{dataset.add(demo)}")
+    if dataset is not None:  # LeRobotExport
+        return summary(demo, dataset.add(demo))
     if fmt == "npz":
         file = write_npz(demo, out_dir, compress=compress).name
     else:
@@ -147,7 +160,7 @@ def _collect(
     i, fut = writing
     try:
         results[i] = fut.result()
-    except OSError as err:
+    except (OSError, ValueError) as err:
         results[i] = {
             "error": f"{bags[i]}: writing its demonstration failed: {err}",
             "source_bag": str(bags[i]),
@@ -158,11 +171,17 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line parser."""
     p = argparse.ArgumentParser(
         prog="teleimpedance-export",
-        description="Convert demonstration bags into a numpy (npz) or robomimic (HDF5) dataset.",
+        description="Convert demonstration bags into a numpy (npz), robomimic (HDF5) or LeRobot "
+        "dataset.",
     )
     p.add_argument("inputs", nargs="+", metavar="BAG_OR_DIR", help="bags, or directories of bags")
     p.add_argument("-o", "--output", required=True, type=Path, help="output directory")
-    p.add_argument("--format", choices=("npz", "hdf5"), default="npz", help="default: npz")
+    p.add_argument(
+        "--format",
+        choices=("npz", "hdf5", "lerobot"),
+        default="npz",
+        help="default: npz (lerobot: needs the [lerobot] extra; an integer --rate)",
+    )
     p.add_argument(
         "--rate", type=float, default=DEFAULT_RATE_HZ, help="sample rate [Hz] (default: 30)"
     )
@@ -201,6 +220,18 @@ def _unique_names(bags: Sequence[Path]) -> list[str]:
             name = f"{base}_{k}"
         names.append(name)
     return names
+
+
+def dataset_action_space(demos: Sequence[dict[str, Any]]) -> ActionSpace:
+    """The bounds covering every demo's (their union); the defaults when there is none."""
+    spaces = [ActionSpace.from_bounds(d["action_space"]) for d in demos if d.get("action_space")]
+    if not spaces:
+        return ActionSpace.default()
+    low = spaces[0].low.copy()
+    high = spaces[0].high.copy()
+    for sp in spaces[1:]:
+        low, high = np.minimum(low, sp.low), np.maximum(high, sp.high)
+    return ActionSpace(low, high)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -246,7 +277,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
     """Convert ``bags`` into ``out`` (OSErrors of the output directory propagate)."""
     out.mkdir(parents=True, exist_ok=True)
-    target = out / (INDEX_NAME if args.format == "npz" else HDF5_NAME)
+    target = out / {"npz": INDEX_NAME, "hdf5": HDF5_NAME, "lerobot": LEROBOT_DIR}[args.format]
     if target.exists() and not args.force:
         print(f"error: {target} exists (use --force to overwrite)", file=sys.stderr)
         return 2
@@ -254,7 +285,17 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
     # HDF5 from one process: demos go straight into the dataset file; from several: per-demo
     # part files merged (copied) into it at the end.
     sequential = args.jobs == 1 or len(bags) == 1
-    direct = Hdf5Dataset(out / HDF5_NAME) if args.format == "hdf5" and sequential else None
+    direct: Any = None
+    if args.format == "lerobot":
+        # lerobot writes from this process; the bags are converted one after the other.
+        try:
+            direct = LeRobotExport(out, args.rate)
+        except (LeRobotUnavailable, ValueError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        args.jobs = 1
+    elif args.format == "hdf5" and sequential:
+        direct = Hdf5Dataset(out / HDF5_NAME)
     part_dir = None
     if args.format == "hdf5" and direct is None:
         part_dir = Path(tempfile.mkdtemp(prefix=".parts-", dir=out))
@@ -273,16 +314,56 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
             "format": args.format,
             "image_downscale": args.image_downscale,
         }
-        if direct is not None:
-            if demos:
-                direct.finish(ENV_ARGS, args.valid_fraction)
-            direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
-        elif args.format == "hdf5" and demos:
+        space = dataset_action_space(demos)
+        stale = [d for d in demos if d.get("action_space") != space.to_bounds()]
+        env_args = {
+            **ENV_ARGS,
+            "teleimpedance": {"action_names": list(ACTION_NAMES), "rate_hz": args.rate},
+        }
+        if args.format == "hdf5" and direct is None and demos:
             parts = [Path(d["file"]) for d in demos]
-            hdf5_names = merge_hdf5(parts, out / HDF5_NAME, ENV_ARGS, args.valid_fraction)
+            hdf5_names = merge_hdf5(parts, out / HDF5_NAME, env_args, args.valid_fraction)
             for d, n in zip(demos, hdf5_names, strict=True):
                 d["file"] = f"{HDF5_NAME}:data/{n}"
-        write_index(out, demos, failed, settings)
+        # Demos normalised with narrower bounds than the dataset's get their actions again.
+        if args.format == "npz":
+            for d in stale:
+                d["_statistics"]["actions"] = renormalize_npz(out / d["file"], space)
+        elif args.format == "lerobot":
+            if stale:  # episodes already encoded: LeRobot has no in-place rewrite
+                for d in stale:
+                    LOG.warning(
+                        "%s: actions normalised with its own bounds %s (the dataset's are in "
+                        "meta/teleimpedance.json)", d["name"], d["action_space"],
+                    )
+                stale = []
+        elif demos:
+            import h5py
+
+            f = direct.file if direct is not None else h5py.File(out / HDF5_NAME, "r+")
+            for d in stale:
+                group = f[d["file"].split(":", 1)[1]]
+                d["_statistics"]["actions"] = renormalize_hdf5_group(group, space)
+            if direct is None:
+                f.close()
+        for d in stale:
+            d["action_space"] = space.to_bounds()
+        dataset_info = {
+            "action_space": space.to_bounds(),
+            "statistics": combine(d.pop("_statistics") for d in demos),
+            "rate_hz": args.rate,
+        }
+        if isinstance(direct, LeRobotExport):
+            if demos:
+                direct.finish(dataset_info)
+            direct.abort()  # no-op after finish
+        elif direct is not None:
+            if demos:
+                direct.finish(env_args, args.valid_fraction, dataset_info)
+            direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
+        elif args.format == "hdf5" and demos:
+            set_dataset_attrs(out / HDF5_NAME, dataset_info)
+        write_index(out, demos, failed, settings, dataset_info)
     finally:
         if direct is not None:
             direct.abort()
@@ -298,7 +379,7 @@ def _run(
     names: list[str],
     out: Path,
     part_dir: Path | None,
-    direct: Hdf5Dataset | None = None,
+    direct: Any = None,
 ) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
