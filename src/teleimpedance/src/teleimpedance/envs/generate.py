@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
-from teleimpedance.export.core import Demo, vices_action
+from teleimpedance.export.core import STREAMS, Demo, finish_demo, stream_health
 
 GENERATOR = "teleimpedance-generate"
 DEFAULT_TIMEOUT_S = 90.0
@@ -121,10 +121,6 @@ def record_episode(
     arrays["actions/damping"] = np.stack(cmd_rows["damping"])
     arrays["actions/gripper"] = np.asarray(cmd_rows["gripper"], dtype=np.float64)
     arrays["actions/gripper_width"] = np.asarray(cmd_rows["gripper_width"], dtype=np.float64)
-    arrays["actions/vices"] = vices_action(
-        arrays["obs/ee_pos"], arrays["obs/ee_quat"], arrays["actions/pose"],
-        arrays["actions/stiffness"],
-    )  # fmt: skip
     arrays["task/success"] = np.array([s for s, _ in task], dtype=bool)
     arrays["task/insertion_depth"] = np.array([d for _, d in task], dtype=np.float64)
     if iface:
@@ -134,8 +130,11 @@ def record_episode(
     arrays["success"] = np.array(success)
     name = name or demo_name(seed)
     metadata = _metadata(env, seed, success, times, git, name, operator)
+    metadata["stream_health"] = _stream_health(env, times, interface=bool(iface))
     metadata["impedance_requirements"] = impedance_requirements(arrays)  # as the export does
-    return Demo(name, Path(name), arrays, metadata, [])
+    # the derived keys (vices, normalised actions, states, continuous quaternions, statistics)
+    # exactly as the bag export adds them
+    return finish_demo(Demo(name, Path(name), arrays, metadata, []))
 
 
 def _metadata(
@@ -172,6 +171,17 @@ def _metadata(
         "topics": {},
         "t_start_ns": int(times[0]),
         "t_end_ns": int(times[-1]),
+    }
+
+
+def _stream_health(env: Any, times: list[int], interface: bool) -> dict[str, Any]:
+    """The export's per-stream health for a generated demo: every stream is read at every
+    sample (fresh rows = samples, age 0); cameras only when rendered, the interface stream only
+    when the policy has one."""
+    grid = np.asarray(times, dtype=np.int64)
+    skip = ({"static", "wrist"} if not env.images else set()) | ({"interface"} if not interface else set())
+    return {
+        STREAMS[r].name: stream_health(grid, grid, len(grid), grid, 0) for r in STREAMS if r not in skip
     }
 
 
