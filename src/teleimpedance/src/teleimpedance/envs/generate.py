@@ -266,11 +266,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     if args.format == "lerobot":
-        from teleimpedance.export import writers
-
-        if not hasattr(writers, "write_lerobot"):
-            print("error: --format lerobot needs the export's LeRobot writer", file=sys.stderr)
-            return 2
+        # not wired to export.lerobot_writer yet (it runs in the learning venv, from one process)
+        print(
+            "error: --format lerobot is not supported by the generator yet: write npz or hdf5 "
+            "(teleimpedance-export --format lerobot writes LeRobot from recorded bags)",
+            file=sys.stderr,
+        )
+        return 2
     from tqdm import tqdm
 
     from teleimpedance.export.cli import ENV_ARGS
@@ -310,13 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "date": datetime.date.today().isoformat(),
     }
     try:
-        if args.format == "lerobot":
-            from teleimpedance.export import writers
-
-            writers.write_lerobot(counted(), out, settings)  # type: ignore[attr-defined]
-        else:
-            write_dataset(counted(), out, args.format, settings, ENV_ARGS, args.valid_fraction,
-                          args.compress)  # fmt: skip
+        write_dataset(counted(), out, args.format, settings, ENV_ARGS, args.valid_fraction,
+                      args.compress)  # fmt: skip
     finally:
         bar.close()
     print(
