@@ -2,7 +2,8 @@
 steps, save the policy file, load it in the evaluator and run one recorded episode.
 
 Training needs torch, which lives in the learning venv (``.venv-learn``), not in the base venv:
-the bench runs there when it exists (or here when torch is importable); else the test skips."""
+the bench runs there when it exists (or here when torch is importable); else the test fails,
+as the other learning-stack tests do (``./catkin_ws.sh test`` makes the venv)."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def learn_python() -> str | None:
 def test_smoke_training_saves_a_policy_the_evaluator_runs(tmp_path):
     python = learn_python()
     if python is None:
-        pytest.skip("torch is not installed (the learning venv .venv-learn is missing)")
+        pytest.fail("torch is not installed: make the learning venv (./catkin_ws.sh setup-learn)")
     out = tmp_path / "bc"
     src = str(ROOT / "src" / "teleimpedance" / "src")
     env = {"PYTHONPATH": src, "PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}
