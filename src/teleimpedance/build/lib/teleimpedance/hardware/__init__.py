@@ -1,1 +1,0 @@
-"""The hardware kit: the printed parts (``cad``), their renders and the wiring diagram."""

@@ -1,1 +1,0 @@
-"""ROS node classes: each reads its ``~`` parameters once, converts messages and calls a core."""

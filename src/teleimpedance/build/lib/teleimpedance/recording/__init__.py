@@ -1,1 +1,0 @@
-"""Demonstration recording logic (ROS-free): start/stop state machine, naming, disk, metadata."""
