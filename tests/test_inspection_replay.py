@@ -201,5 +201,6 @@ def test_killed_recording_replays_through_a_reindexed_copy(recorded, tmp_path):
     copies = list(tmp_path.glob("*.bag"))
     assert len(copies) == 1, list(tmp_path.iterdir())
     copy = check_bag(copies[0])
-    assert copy.indexed and copy.counts["/joint_states"] >= check.counts["/joint_states"] - 5
+    # rosbag reindex may drop the tail of the chunk the killed writer left open
+    assert copy.indexed and copy.counts["/joint_states"] >= 0.9 * check.counts["/joint_states"]
     assert (active.stat().st_mtime_ns, active.stat().st_size) == before, "the bag was modified"

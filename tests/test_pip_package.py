@@ -69,14 +69,15 @@ def record_bag(roscore, bag: Path) -> None:
             rate.sleep()
         time.sleep(0.5)
     finally:
-        rec.send_signal(signal.SIGINT)
+        os.killpg(rec.pid, signal.SIGINT)  # the C++ recorder under the rosbag wrapper too
         try:
             rec.wait(20)
         except subprocess.TimeoutExpired:
             os.killpg(rec.pid, signal.SIGKILL)
         for p in pubs.values():
             p.unregister()
-    assert bag.exists(), "rosbag record wrote no bag"
+    # the recorder renames its .bag.active once the wrapper has gone
+    assert wait_for(bag.exists, 15, 0.1), "rosbag record wrote no bag"
 
 
 def plain_env(venv: Path) -> dict[str, str]:
@@ -145,7 +146,9 @@ def test_pip_install_without_ros_gives_export_plot_and_replay(roscore, test_node
 
     replay = run([str(venv / "bin" / "teleimpedance-replay"), str(dataset)], env, tmp_path)
     assert replay.returncode == 0, replay.stdout + replay.stderr
-    assert "recorded: recorded success=False replay success=False" in replay.stdout, replay.stdout
+    assert "recorded (seed -1): recorded success=False replay success=False" in replay.stdout, (
+        replay.stdout
+    )
     assert "Traceback" not in replay.stderr
     # The import that makes a ROS machine of it never happened.
     probe = run([py, "-c", "import sys, teleimpedance.export.cli, teleimpedance.export.replay; "
