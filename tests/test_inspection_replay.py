@@ -118,9 +118,6 @@ def _recorded_ee_poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(stamps), np.array(poses)
 
 
-@pytest.mark.skip(
-    reason="intermittent: passed and failed in two clean runs on the same commit; to be diagnosed"
-)
 @pytest.mark.timeout(240)
 def test_replay_launch_shows_the_recorded_demo_in_rviz(recorded):
     core, bag, _active = recorded
@@ -155,7 +152,10 @@ def test_replay_launch_shows_the_recorded_demo_in_rviz(recorded):
     log = launch.log_text()
     assert "process[rviz-" in log, log[-3000:]
     assert "rviz-" not in "".join(line for line in log.splitlines() if "has died" in line), log
-    errors = [line for line in log.splitlines() if "ERROR" in line]
+    # while the replay ran: a C++ node torn down by roslaunch may still log that it could not
+    # register with the master after "killing on exit"
+    running = log.split("killing on exit", 1)[0]
+    errors = [line for line in running.splitlines() if "ERROR" in line]
     assert not errors, "\n".join(errors)
 
     assert seen["robot_description"] and seen["clock_advanced"], seen

@@ -60,7 +60,8 @@ def main() -> int:
             break
     out["links"] = sorted(yaml.safe_load(buffer.all_frames_as_yaml()) or {})
     out["robot_description"] = bool(rospy.get_param("/robot_description", ""))
-    out["clock_advanced"] = len(clocks) > 2 and clocks[-1] > clocks[0]
+    # the playback loops, so the clock jumps back at each loop: advancing means a step forward
+    out["clock_advanced"] = any(b > a for a, b in zip(clocks, clocks[1:], strict=False))
     print(json.dumps(out))
     return 0
 
