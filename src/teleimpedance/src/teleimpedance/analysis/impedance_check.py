@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -60,17 +59,15 @@ CONFIG_NAME = "impedance_requirements.yaml"
 
 
 def default_config_path() -> Path | None:
-    """``config/impedance_requirements.yaml`` of the package: the source tree's, else the one
-    installed under ``share/teleimpedance/config`` (``CMAKE_PREFIX_PATH``); None when neither
-    exists (a plain pip install of the export: the built-in defaults, equal to the YAML, apply)."""
-    source = Path(__file__).resolve().parents[3] / "config" / CONFIG_NAME
-    if source.is_file():
-        return source
-    for prefix in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep):
-        installed = Path(prefix) / "share" / "teleimpedance" / "config" / CONFIG_NAME
-        if prefix and installed.is_file():
-            return installed
-    return None
+    """``config/impedance_requirements.yaml`` of the package
+    (:func:`teleimpedance.config_files.config_file`); None when there is none (the built-in
+    defaults, equal to the YAML, apply)."""
+    from teleimpedance.config_files import config_file
+
+    try:
+        return config_file(CONFIG_NAME)
+    except FileNotFoundError:
+        return None
 
 
 @dataclass(frozen=True)
