@@ -514,8 +514,18 @@ def open_bag(path: Path) -> BagSource:
         The opened source; ``recovered`` is true and ``warnings`` says why when it was scanned.
 
     Raises:
-        BagError: Missing, empty, not a bag, or nothing recoverable.
+        BagError: Missing, empty, not a bag, unreadable, or nothing recoverable (the one
+            exception to catch: rosbags' own errors on a damaged file become it).
     """
+    try:
+        return _open_bag(path)
+    except BagError:
+        raise
+    except Exception as err:  # rosbags raises several types for a damaged file
+        raise BagError(f"{path}: unreadable bag ({type(err).__name__}: {err})") from None
+
+
+def _open_bag(path: Path) -> BagSource:
     from rosbags.rosbag1 import ReaderError
 
     if not path.is_file():

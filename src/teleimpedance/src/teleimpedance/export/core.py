@@ -551,8 +551,6 @@ def convert(
         source = open_bag(bag)
     except BagError as err:
         raise ConvertError(str(err)) from None
-    except Exception as err:  # rosbags raises several types for a damaged file
-        raise ConvertError(f"{bag}: unreadable bag ({type(err).__name__}: {err})") from None
     with source:
         try:
             return _convert_open(

@@ -83,8 +83,6 @@ def check_bag(path: Path) -> BagCheck:
         source = open_bag(path)
     except BagError as err:
         raise ReplayError(str(err)) from None
-    except Exception as err:  # rosbags raises several types for a damaged file
-        raise ReplayError(f"{path}: not a readable bag ({type(err).__name__}: {err})") from None
     with source:
         counts: dict[str, int] = {}
         for c in source.connections:
