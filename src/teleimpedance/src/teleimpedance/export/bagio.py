@@ -119,19 +119,12 @@ class IndexedBag(BagSource):
 
         reader = self._reader
         indexes = [reader.indexes[c.id] for c in reader.connections if c.id in connection_ids]
-        chunk_pos, chunk, bad_chunk = -1, b"", False
+        chunk_pos, chunk = -1, None
         lost: list[int] = []
         for entry in heapq.merge(*indexes):
             if entry.chunk_pos != chunk_pos:
-                chunk_pos, bad_chunk = entry.chunk_pos, False
-                try:
-                    header = reader.chunks[chunk_pos]
-                    assert reader.bio is not None
-                    reader.bio.seek(header.datapos)
-                    chunk = header.decompressor(reader.bio.read(header.datasize))
-                except Exception:
-                    bad_chunk = True
-            if bad_chunk:
+                chunk_pos, chunk = entry.chunk_pos, self._chunk(entry.chunk_pos)
+            if chunk is None:
                 lost.append(entry.time)
                 continue
             raw = _indexed_record(chunk, entry.offset)
@@ -165,16 +158,20 @@ class IndexedBag(BagSource):
             return None
         return (msgs[0][1], msgs[0][2]), (msgs[-1][1], msgs[-1][2])
 
-    def _entry(self, entry: Any) -> bytes | None:
-        """The raw message of one index entry, None when its chunk or record is damaged."""
+    def _chunk(self, chunk_pos: int) -> bytes | None:
+        """The decompressed data of the chunk at ``chunk_pos``, None when it does not decode."""
         try:
-            header = self._reader.chunks[entry.chunk_pos]
+            header = self._reader.chunks[chunk_pos]
             assert self._reader.bio is not None
             self._reader.bio.seek(header.datapos)
-            chunk = header.decompressor(self._reader.bio.read(header.datasize))
+            return header.decompressor(self._reader.bio.read(header.datasize))
         except Exception:
             return None
-        raw = _indexed_record(chunk, entry.offset)
+
+    def _entry(self, entry: Any) -> bytes | None:
+        """The raw message of one index entry, None when its chunk or record is damaged."""
+        chunk = self._chunk(entry.chunk_pos)
+        raw = None if chunk is None else _indexed_record(chunk, entry.offset)
         return None if raw is None else raw[1]
 
     def close(self) -> None:
