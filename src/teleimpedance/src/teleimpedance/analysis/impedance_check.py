@@ -31,6 +31,7 @@ every axis is at or below ``low_max``, ``high`` when every axis is at or above `
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from collections.abc import Mapping, Sequence
@@ -185,6 +186,13 @@ def load_config(path: str | Path | None = None) -> RequirementsConfig:
     return RequirementsConfig.from_dict(data)
 
 
+@functools.lru_cache(maxsize=1)
+def default_config() -> RequirementsConfig:
+    """The package's requirements (:func:`load_config` without a path), read once per process:
+    the export checks every demonstration against it."""
+    return load_config()
+
+
 @dataclass(frozen=True)
 class PhaseVerdict:
     """One phase of one demonstration.
@@ -321,7 +329,7 @@ def check_demo(
         The verdicts; ``passed`` is None (with a ``reason``) when a needed key is missing (a real
         session without the scene's poses) or the demonstration is empty.
     """
-    cfg = cfg or load_config()
+    cfg = cfg or default_config()
     missing = [k for k in NEEDED_KEYS if k not in arrays]
     if missing:
         return RequirementsReport(None, [], f"cannot segment the phases: no {', '.join(missing)}")
