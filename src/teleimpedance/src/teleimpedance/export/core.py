@@ -255,11 +255,6 @@ class HoldSampler:
         return self.out
 
 
-def samplers_roles(samplers: dict[int, tuple[str, Any, Any]]) -> list[str]:
-    """The roles of the samplers, in order."""
-    return [role for role, _, _ in samplers.values()]
-
-
 def stream_health(
     grid: np.ndarray, held_stamp: np.ndarray, count: int, stamps: Sequence[int], skipped: int
 ) -> dict[str, Any]:
@@ -728,7 +723,7 @@ def _convert_open(
         )
         for role, smp, _ in samplers.values()
     }
-    for role in samplers_roles(samplers):
+    for role, _, _ in samplers.values():
         h = health[chosen[role].topic]
         if STREAMS[role].continuous and h["starved"]:
             warnings.append(
