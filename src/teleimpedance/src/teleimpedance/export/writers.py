@@ -6,12 +6,17 @@ demonstrations (file, samples, success, source bag, duration) and the failed bag
 
 HDF5 (robomimic layout), ``<out>/dataset.hdf5``::
 
-    data                      attrs: total (samples), env_args (JSON), date, export_version
-      demo_<i>                attrs: num_samples, source_bag, success, metadata (JSON)
+    data                      attrs: total (samples), env_args, action_space, statistics,
+                              rate_hz (JSON), date, export_version
+      demo_<i>                attrs: num_samples, source_bag, success, metadata,
+                              impedance_requirements, stream_health (JSON)
         obs/<key>             ee_pos, ee_quat, joint_pos, joint_vel, gripper, wrench, peg_pose,
                               hole_pose, static_image, wrist_image (robomimic's flat obs names:
                               obs/images/static -> obs/static_image)
-        actions               (N, 13) float64: actions/vices (12) then actions/gripper (1)
+        next_obs/<key>        row k+1 at row k, the last row repeated (images: virtual datasets
+                              over obs/<key>)
+        actions               (N, 14) float64: the normalised action (``actions``)
+        states                (N, 30) float64: the flat simulator state (``states``)
         action_dict/<key>     pose, stiffness, damping, gripper, gripper_width, vices
         rewards               (N,) float64: task/success as 0/1 (sparse reward)
         dones                 (N,) uint8: 1 at the last sample
