@@ -178,8 +178,8 @@ def link_next_images(g: Any) -> None:
     """``next_obs/<image>`` as virtual datasets over ``obs/<image>`` shifted by one row.
 
     The frames are stored once; robomimic (``load_next_obs=True``) reads the virtual datasets
-    like any other. (Re)made after a group is copied into the dataset file, since a virtual
-    dataset names its source by path.
+    like any other. Made once the group is in the dataset file (part files have none), since a
+    virtual dataset names its source by path.
     """
     import h5py
 
@@ -187,8 +187,6 @@ def link_next_images(g: Any) -> None:
         if obs.ndim != 4:
             continue
         target = f"next_obs/{name}"
-        if target in g:
-            del g[target]
         n = obs.shape[0]
         layout = h5py.VirtualLayout(shape=obs.shape, dtype=obs.dtype)
         source = h5py.VirtualSource(".", obs.name, shape=obs.shape)
