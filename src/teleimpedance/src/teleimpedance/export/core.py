@@ -487,17 +487,21 @@ def finish_demo(demo: Demo, space: ActionSpace | None = None) -> Demo:
     )
     raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
     space = (space or action_space_for(demo.metadata)).covering(raw)
-    set_normalized_actions(demo, space)
+    set_normalized_actions(demo, space, raw)
     a["states"] = flat_states(a)
     demo.metadata["statistics"] = demo_statistics(a)
     return demo
 
 
-def set_normalized_actions(demo: Demo, space: ActionSpace) -> None:
-    """``actions`` = the raw actions normalised by ``space`` (which must cover them), and the
-    metadata's ``action_space``; clipped to [-1, 1] against rounding at the bounds."""
+def set_normalized_actions(
+    demo: Demo, space: ActionSpace, raw: np.ndarray | None = None
+) -> None:
+    """``actions`` = the raw actions (``raw``, else made from the demo's ``actions/*``)
+    normalised by ``space`` (which must cover them), and the metadata's ``action_space``;
+    clipped to [-1, 1] against rounding at the bounds."""
     a = demo.arrays
-    raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+    if raw is None:
+        raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
     a["actions"] = np.clip(space.normalize(raw), -1.0, 1.0)
     demo.metadata["action_space"] = space.to_bounds()
     if "statistics" in demo.metadata:
