@@ -108,16 +108,16 @@ def recorded_scene(
         ``use_recorded``), and the seed: the recorded ``episode_seed`` (the scene the sim had when
         the demo started), else the recorded ``seed``, else the configuration's (-1: nominal).
     """
+    from teleimpedance.export.writers import demo_seed
     from teleimpedance.params import deep_merge
 
     recorded = (metadata.get("config") or {}).get("sim_robot")
     config = dict(sim_config)
+    seed = None
     if use_recorded and isinstance(recorded, dict):
         config = deep_merge(sim_config, recorded)
-    seed = config.get("seed", -1)
-    if use_recorded and isinstance(recorded, dict):
-        seed = recorded.get("episode_seed", recorded.get("seed", seed))
-    return config, int(seed)
+        seed = demo_seed(metadata)  # the seed the index lists for the demo
+    return config, int(config.get("seed", -1) if seed is None else seed)
 
 
 def replay(
