@@ -454,17 +454,23 @@ def action_space_for(metadata: dict[str, Any]) -> ActionSpace:
     return ActionSpace.default()
 
 
+def stack_parts(arrays: dict[str, np.ndarray], parts: Sequence[tuple[str, int]]) -> np.ndarray:
+    """(N, sum of widths) float64: the ``(key, width)`` parts side by side (NaN where a key was
+    not recorded)."""
+    n = len(arrays["time"])
+    out = np.full((n, sum(width for _, width in parts)), np.nan)
+    col = 0
+    for key, width in parts:
+        if key in arrays:
+            out[:, col : col + width] = np.asarray(arrays[key]).reshape(n, -1)
+        col += width
+    return out
+
+
 def flat_states(arrays: dict[str, np.ndarray]) -> np.ndarray:
     """(N, STATE_DIM) float64: joint positions, finger positions, joint velocities, peg pose,
     hole pose (:data:`STATE_PARTS`; NaN where a part was not recorded)."""
-    n = len(arrays["time"])
-    out = np.full((n, STATE_DIM), np.nan)
-    col = 0
-    for key, width in STATE_PARTS:
-        if key in arrays:
-            out[:, col : col + width] = arrays[key]
-        col += width
-    return out
+    return stack_parts(arrays, STATE_PARTS)
 
 
 def finish_demo(demo: Demo, space: ActionSpace | None = None) -> Demo:

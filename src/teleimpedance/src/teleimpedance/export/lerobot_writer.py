@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from teleimpedance.action_space import ACTION_NAMES, raw_actions
-from teleimpedance.export.core import Demo
+from teleimpedance.export.core import Demo, stack_parts
 
 LEROBOT_DIR = "lerobot"
 REPO_ID = "local/teleimpedance"
@@ -73,14 +73,8 @@ def _import_lerobot() -> Any:
 
 
 def _stack(arrays: dict[str, np.ndarray], parts: Any) -> np.ndarray:
-    n = len(arrays["time"])
-    cols = [
-        np.asarray(arrays[key], dtype=np.float64).reshape(n, -1)
-        if key in arrays
-        else np.full((n, len(names)), np.nan)
-        for key, names in parts
-    ]
-    return np.concatenate(cols, axis=1).astype(np.float32)
+    widths = [(key, len(names)) for key, names in parts]
+    return stack_parts(arrays, widths).astype(np.float32)
 
 
 def frames(demo: Demo) -> dict[str, np.ndarray]:
