@@ -227,11 +227,7 @@ def dataset_action_space(demos: Sequence[dict[str, Any]]) -> ActionSpace:
     spaces = [ActionSpace.from_bounds(d["action_space"]) for d in demos if d.get("action_space")]
     if not spaces:
         return ActionSpace.default()
-    low = spaces[0].low.copy()
-    high = spaces[0].high.copy()
-    for sp in spaces[1:]:
-        low, high = np.minimum(low, sp.low), np.maximum(high, sp.high)
-    return ActionSpace(low, high)
+    return spaces[0].covering(np.array([b for sp in spaces[1:] for b in (sp.low, sp.high)]))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
