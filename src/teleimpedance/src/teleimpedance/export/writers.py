@@ -249,10 +249,8 @@ def renormalize_hdf5_group(g: Any, space: ActionSpace) -> dict[str, Any]:
     """Rewrite a written group's ``actions`` with the bounds ``space`` (from its action_dict);
     returns the new statistics of ``actions``."""
     meta = json.loads(g.attrs["metadata"])
-    demo = Demo(
-        "", Path(""), {k: g["action_dict/" + k][()] for k in ("pose", "stiffness", "gripper")}, meta
-    )
-    demo.arrays = {"actions/" + k: v for k, v in demo.arrays.items()}
+    arrays = {f"actions/{k}": g[f"action_dict/{k}"][()] for k in ("pose", "stiffness", "gripper")}
+    demo = Demo("", Path(""), arrays, meta)
     set_normalized_actions(demo, space)
     g["actions"][...] = demo.arrays["actions"]
     g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
