@@ -42,7 +42,7 @@ from teleimpedance.action_space import ActionSpace, raw_actions, sign_continuous
 from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
 from teleimpedance.export.bagio import BagConnection, BagError, BagSource, open_bag
 from teleimpedance.export.msgdefs import MSG_DEFINITIONS
-from teleimpedance.export.stats import demo_statistics
+from teleimpedance.export.stats import demo_statistics, key_statistics
 
 ProgressFn = Callable[[int], None]
 DEFAULT_RATE_HZ = 30.0
@@ -511,8 +511,6 @@ def set_normalized_actions(
     a["actions"] = np.clip(space.normalize(raw), -1.0, 1.0)
     demo.metadata["action_space"] = space.to_bounds()
     if "statistics" in demo.metadata:
-        from teleimpedance.export.stats import key_statistics
-
         demo.metadata["statistics"]["actions"] = key_statistics(a["actions"])
 
 
