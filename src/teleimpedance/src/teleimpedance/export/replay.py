@@ -69,24 +69,6 @@ class ReplayResult:
     seed: int = -1
 
 
-def default_config_path() -> Path:
-    """The package's ``config/sim_robot.yaml`` (source tree or pip package data)."""
-    from teleimpedance.config_files import config_file
-
-    return config_file("sim_robot.yaml")
-
-
-def load_sim_config(path: Path) -> dict[str, Any]:
-    """The sim_robot mapping from its YAML file."""
-    import yaml
-
-    with path.open(encoding="utf-8") as f:
-        data = yaml.safe_load(f)
-    if not isinstance(data, dict):
-        raise ConvertError(f"{path}: not a sim_robot YAML mapping")
-    return data
-
-
 def recorded_metadata(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     """The metadata stored with a demo (``__meta__``), or ``{}``."""
     if "__meta__" not in arrays:
@@ -241,7 +223,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         require_extra("replay", "teleimpedance-replay")
-        sim_config = load_sim_config(args.config or default_config_path())
+        from teleimpedance.sim.scene import load_config  # pybullet: after the extra's check
+
+        sim_config = load_config(args.config)
         demos = load_demos(args.input, args.demo)
     except (ConvertError, MissingExtraError, OSError, KeyError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
