@@ -15,6 +15,7 @@ from std_msgs.msg import String
 from teleimpedance.params import ParamError, params_from_defaults
 from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
+from teleimpedance.ros.startup import build_node
 from teleimpedance.viz.bag_replay import (
     ReplayError,
     check_bag,
@@ -134,11 +135,7 @@ class BagPlayerNode:
 
 def main() -> None:
     start_node("bag_player", BagPlayerNode.__doc__)
-    try:
-        node = BagPlayerNode()
-    except ParamError as err:
-        rospy.logfatal(f"bag_player: {err}")
-        raise SystemExit(2) from None
+    node = build_node("bag_player", BagPlayerNode)
     node.run()
     # Stay up after the end (a finished replay leaves rviz showing the last state).
     if not rospy.is_shutdown():
