@@ -109,20 +109,21 @@ def frames(demo: Demo) -> dict[str, np.ndarray]:
 def features(demo: Demo) -> dict[str, dict[str, Any]]:
     """LeRobot's feature specification for demos shaped like ``demo``."""
 
-    def names(parts: Any) -> list[str]:
+    def vector(names: Any, dtype: str = "float32") -> dict[str, Any]:
+        return {"dtype": dtype, "shape": (len(names),), "names": list(names)}
+
+    def parts_names(parts: Any) -> list[str]:
         return [name for _, group in parts for name in group]
 
     spec: dict[str, dict[str, Any]] = {
-        "observation.state": {"dtype": "float32", "shape": (23,), "names": names(STATE_PARTS)},
-        "observation.wrench": {"dtype": "float32", "shape": (6,), "names": list(WRENCH_NAMES)},
-        "observation.environment_state": {
-            "dtype": "float32", "shape": (14,), "names": names(ENV_PARTS),
-        },
-        "action": {"dtype": "float32", "shape": (14,), "names": list(ACTION_NAMES)},
-        "action.raw": {"dtype": "float32", "shape": (14,), "names": list(ACTION_NAMES)},
-        "next.reward": {"dtype": "float32", "shape": (1,), "names": ["reward"]},
-        "next.done": {"dtype": "bool", "shape": (1,), "names": ["done"]},
-    }  # fmt: skip
+        "observation.state": vector(parts_names(STATE_PARTS)),
+        "observation.wrench": vector(WRENCH_NAMES),
+        "observation.environment_state": vector(parts_names(ENV_PARTS)),
+        "action": vector(ACTION_NAMES),
+        "action.raw": vector(ACTION_NAMES),
+        "next.reward": vector(["reward"]),
+        "next.done": vector(["done"], "bool"),
+    }
     for cam in CAMERAS:
         key = f"obs/images/{cam}"
         if key in demo.arrays:
