@@ -31,8 +31,8 @@ every axis is at or below ``low_max``, ``high`` when every axis is at or above `
 from __future__ import annotations
 
 import argparse
+import functools
 import json
-import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -60,17 +60,15 @@ CONFIG_NAME = "impedance_requirements.yaml"
 
 
 def default_config_path() -> Path | None:
-    """``config/impedance_requirements.yaml`` of the package: the source tree's, else the one
-    installed under ``share/teleimpedance/config`` (``CMAKE_PREFIX_PATH``); None when neither
-    exists (a plain pip install of the export: the built-in defaults, equal to the YAML, apply)."""
-    source = Path(__file__).resolve().parents[3] / "config" / CONFIG_NAME
-    if source.is_file():
-        return source
-    for prefix in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep):
-        installed = Path(prefix) / "share" / "teleimpedance" / "config" / CONFIG_NAME
-        if prefix and installed.is_file():
-            return installed
-    return None
+    """``config/impedance_requirements.yaml`` of the package
+    (:func:`teleimpedance.config_files.config_file`); None when there is none (the built-in
+    defaults, equal to the YAML, apply)."""
+    from teleimpedance.config_files import config_file
+
+    try:
+        return config_file(CONFIG_NAME)
+    except FileNotFoundError:
+        return None
 
 
 @dataclass(frozen=True)
@@ -186,6 +184,13 @@ def load_config(path: str | Path | None = None) -> RequirementsConfig:
     if not isinstance(data, dict):
         raise RequirementsConfigError(f"{path}: not a YAML mapping")
     return RequirementsConfig.from_dict(data)
+
+
+@functools.lru_cache(maxsize=1)
+def default_config() -> RequirementsConfig:
+    """The package's requirements (:func:`load_config` without a path), read once per process:
+    the export checks every demonstration against it."""
+    return load_config()
 
 
 @dataclass(frozen=True)
@@ -324,7 +329,7 @@ def check_demo(
         The verdicts; ``passed`` is None (with a ``reason``) when a needed key is missing (a real
         session without the scene's poses) or the demonstration is empty.
     """
-    cfg = cfg or load_config()
+    cfg = cfg or default_config()
     missing = [k for k in NEEDED_KEYS if k not in arrays]
     if missing:
         return RequirementsReport(None, [], f"cannot segment the phases: no {', '.join(missing)}")

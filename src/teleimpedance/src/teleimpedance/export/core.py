@@ -42,7 +42,7 @@ from teleimpedance.action_space import ActionSpace, raw_actions, sign_continuous
 from teleimpedance.analysis.impedance_check import metadata_entry as impedance_requirements
 from teleimpedance.export.bagio import BagConnection, BagError, BagSource, open_bag
 from teleimpedance.export.msgdefs import MSG_DEFINITIONS
-from teleimpedance.export.stats import demo_statistics
+from teleimpedance.export.stats import demo_statistics, key_statistics
 
 ProgressFn = Callable[[int], None]
 DEFAULT_RATE_HZ = 30.0
@@ -255,11 +255,6 @@ class HoldSampler:
         return self.out
 
 
-def samplers_roles(samplers: dict[int, tuple[str, Any, Any]]) -> list[str]:
-    """The roles of the samplers, in order."""
-    return [role for role, _, _ in samplers.values()]
-
-
 def stream_health(
     grid: np.ndarray, held_stamp: np.ndarray, count: int, stamps: Sequence[int], skipped: int
 ) -> dict[str, Any]:
@@ -459,17 +454,23 @@ def action_space_for(metadata: dict[str, Any]) -> ActionSpace:
     return ActionSpace.default()
 
 
+def stack_parts(arrays: dict[str, np.ndarray], parts: Sequence[tuple[str, int]]) -> np.ndarray:
+    """(N, sum of widths) float64: the ``(key, width)`` parts side by side (NaN where a key was
+    not recorded)."""
+    n = len(arrays["time"])
+    out = np.full((n, sum(width for _, width in parts)), np.nan)
+    col = 0
+    for key, width in parts:
+        if key in arrays:
+            out[:, col : col + width] = np.asarray(arrays[key]).reshape(n, -1)
+        col += width
+    return out
+
+
 def flat_states(arrays: dict[str, np.ndarray]) -> np.ndarray:
     """(N, STATE_DIM) float64: joint positions, finger positions, joint velocities, peg pose,
     hole pose (:data:`STATE_PARTS`; NaN where a part was not recorded)."""
-    n = len(arrays["time"])
-    out = np.full((n, STATE_DIM), np.nan)
-    col = 0
-    for key, width in STATE_PARTS:
-        if key in arrays:
-            out[:, col : col + width] = arrays[key]
-        col += width
-    return out
+    return stack_parts(arrays, STATE_PARTS)
 
 
 def finish_demo(demo: Demo, space: ActionSpace | None = None) -> Demo:
@@ -492,22 +493,24 @@ def finish_demo(demo: Demo, space: ActionSpace | None = None) -> Demo:
     )
     raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
     space = (space or action_space_for(demo.metadata)).covering(raw)
-    set_normalized_actions(demo, space)
+    set_normalized_actions(demo, space, raw)
     a["states"] = flat_states(a)
     demo.metadata["statistics"] = demo_statistics(a)
     return demo
 
 
-def set_normalized_actions(demo: Demo, space: ActionSpace) -> None:
-    """``actions`` = the raw actions normalised by ``space`` (which must cover them), and the
-    metadata's ``action_space``; clipped to [-1, 1] against rounding at the bounds."""
+def set_normalized_actions(
+    demo: Demo, space: ActionSpace, raw: np.ndarray | None = None
+) -> None:
+    """``actions`` = the raw actions (``raw``, else made from the demo's ``actions/*``)
+    normalised by ``space`` (which must cover them), and the metadata's ``action_space``;
+    clipped to [-1, 1] against rounding at the bounds."""
     a = demo.arrays
-    raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+    if raw is None:
+        raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
     a["actions"] = np.clip(space.normalize(raw), -1.0, 1.0)
     demo.metadata["action_space"] = space.to_bounds()
     if "statistics" in demo.metadata:
-        from teleimpedance.export.stats import key_statistics
-
         demo.metadata["statistics"]["actions"] = key_statistics(a["actions"])
 
 
@@ -551,8 +554,6 @@ def convert(
         source = open_bag(bag)
     except BagError as err:
         raise ConvertError(str(err)) from None
-    except Exception as err:  # rosbags raises several types for a damaged file
-        raise ConvertError(f"{bag}: unreadable bag ({type(err).__name__}: {err})") from None
     with source:
         try:
             return _convert_open(
@@ -730,7 +731,7 @@ def _convert_open(
         )
         for role, smp, _ in samplers.values()
     }
-    for role in samplers_roles(samplers):
+    for role, _, _ in samplers.values():
         h = health[chosen[role].topic]
         if STREAMS[role].continuous and h["starved"]:
             warnings.append(

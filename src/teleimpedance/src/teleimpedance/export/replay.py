@@ -69,24 +69,6 @@ class ReplayResult:
     seed: int = -1
 
 
-def default_config_path() -> Path:
-    """The package's ``config/sim_robot.yaml`` (source tree or pip package data)."""
-    from teleimpedance.config_files import config_file
-
-    return config_file("sim_robot.yaml")
-
-
-def load_sim_config(path: Path) -> dict[str, Any]:
-    """The sim_robot mapping from its YAML file."""
-    import yaml
-
-    with path.open(encoding="utf-8") as f:
-        data = yaml.safe_load(f)
-    if not isinstance(data, dict):
-        raise ConvertError(f"{path}: not a sim_robot YAML mapping")
-    return data
-
-
 def recorded_metadata(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
     """The metadata stored with a demo (``__meta__``), or ``{}``."""
     if "__meta__" not in arrays:
@@ -108,16 +90,16 @@ def recorded_scene(
         ``use_recorded``), and the seed: the recorded ``episode_seed`` (the scene the sim had when
         the demo started), else the recorded ``seed``, else the configuration's (-1: nominal).
     """
+    from teleimpedance.export.writers import demo_seed
     from teleimpedance.params import deep_merge
 
     recorded = (metadata.get("config") or {}).get("sim_robot")
     config = dict(sim_config)
+    seed = None
     if use_recorded and isinstance(recorded, dict):
         config = deep_merge(sim_config, recorded)
-    seed = config.get("seed", -1)
-    if use_recorded and isinstance(recorded, dict):
-        seed = recorded.get("episode_seed", recorded.get("seed", seed))
-    return config, int(seed)
+        seed = demo_seed(metadata)  # the seed the index lists for the demo
+    return config, int(config.get("seed", -1) if seed is None else seed)
 
 
 def replay(
@@ -241,7 +223,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         require_extra("replay", "teleimpedance-replay")
-        sim_config = load_sim_config(args.config or default_config_path())
+        from teleimpedance.sim.scene import load_config  # pybullet: after the extra's check
+
+        sim_config = load_config(args.config)
         demos = load_demos(args.input, args.demo)
     except (ConvertError, MissingExtraError, OSError, KeyError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

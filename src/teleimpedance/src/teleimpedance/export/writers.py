@@ -6,12 +6,17 @@ demonstrations (file, samples, success, source bag, duration) and the failed bag
 
 HDF5 (robomimic layout), ``<out>/dataset.hdf5``::
 
-    data                      attrs: total (samples), env_args (JSON), date, export_version
-      demo_<i>                attrs: num_samples, source_bag, success, metadata (JSON)
+    data                      attrs: total (samples), env_args, action_space, statistics,
+                              rate_hz (JSON), date, export_version
+      demo_<i>                attrs: num_samples, source_bag, success, metadata,
+                              impedance_requirements, stream_health (JSON)
         obs/<key>             ee_pos, ee_quat, joint_pos, joint_vel, gripper, wrench, peg_pose,
                               hole_pose, static_image, wrist_image (robomimic's flat obs names:
                               obs/images/static -> obs/static_image)
-        actions               (N, 13) float64: actions/vices (12) then actions/gripper (1)
+        next_obs/<key>        row k+1 at row k, the last row repeated (images: virtual datasets
+                              over obs/<key>)
+        actions               (N, 14) float64: the normalised action (``actions``)
+        states                (N, 30) float64: the flat simulator state (``states``)
         action_dict/<key>     pose, stiffness, damping, gripper, gripper_width, vices
         rewards               (N,) float64: task/success as 0/1 (sparse reward)
         dones                 (N,) uint8: 1 at the last sample
@@ -173,8 +178,8 @@ def link_next_images(g: Any) -> None:
     """``next_obs/<image>`` as virtual datasets over ``obs/<image>`` shifted by one row.
 
     The frames are stored once; robomimic (``load_next_obs=True``) reads the virtual datasets
-    like any other. (Re)made after a group is copied into the dataset file, since a virtual
-    dataset names its source by path.
+    like any other. Made once the group is in the dataset file (part files have none), since a
+    virtual dataset names its source by path.
     """
     import h5py
 
@@ -182,8 +187,6 @@ def link_next_images(g: Any) -> None:
         if obs.ndim != 4:
             continue
         target = f"next_obs/{name}"
-        if target in g:
-            del g[target]
         n = obs.shape[0]
         layout = h5py.VirtualLayout(shape=obs.shape, dtype=obs.dtype)
         source = h5py.VirtualSource(".", obs.name, shape=obs.shape)
@@ -246,10 +249,8 @@ def renormalize_hdf5_group(g: Any, space: ActionSpace) -> dict[str, Any]:
     """Rewrite a written group's ``actions`` with the bounds ``space`` (from its action_dict);
     returns the new statistics of ``actions``."""
     meta = json.loads(g.attrs["metadata"])
-    demo = Demo(
-        "", Path(""), {k: g["action_dict/" + k][()] for k in ("pose", "stiffness", "gripper")}, meta
-    )
-    demo.arrays = {"actions/" + k: v for k, v in demo.arrays.items()}
+    arrays = {f"actions/{k}": g[f"action_dict/{k}"][()] for k in ("pose", "stiffness", "gripper")}
+    demo = Demo("", Path(""), arrays, meta)
     set_normalized_actions(demo, space)
     g["actions"][...] = demo.arrays["actions"]
     g.attrs["metadata"] = json.dumps(_jsonable(demo.metadata))
