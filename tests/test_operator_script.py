@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from teleimpedance.operator import Observation, OperatorConfig, ScriptedOperator, TaskInfo
 from teleimpedance.operator.script import hand_yaw, square_yaw
-from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore
+from teleimpedance.teleop import Pose, TeleopConfig, TeleopCore
 
 DOWN = Rotation.from_euler("xyz", [math.pi, 0.0, 0.0])
 RIM_Z = 0.16
@@ -76,16 +76,7 @@ def run(seed: int, peg=(0.5, -0.2), peg_yaw=0.0, hole=(0.5, 0.2), hole_yaw=0.0, 
         act = op.step(world.observe(t))
         hand = Pose(act.hand.position + rng.normal(0, noise, 3), act.hand.rotation)
         teleop.on_robot_pose(t, world.ee)
-        teleop.on_interface_state(
-            t,
-            InterfaceInput(
-                act.fsr_translational,
-                act.fsr_rotational,
-                act.scaling,
-                act.teleop_enabled,
-                act.gripper_closed,
-            ),
-        )
+        teleop.on_interface_state(t, act.interface_input())
         teleop.on_interface_pose(t, hand)
         out = teleop.step(t)
         if out is not None:

@@ -12,7 +12,6 @@ reaches the teleop core ``delay_steps`` steps late (the tracker's latency), as i
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -27,8 +26,9 @@ from teleimpedance.action_space import (
     STIFFNESS,
     ActionSpace,
 )
-from teleimpedance.operator.script import Observation, OperatorConfig, ScriptedOperator, TaskInfo
-from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore
+from teleimpedance.operator.closed_loop import OperatorLink
+from teleimpedance.operator.script import Observation, TaskInfo
+from teleimpedance.teleop import Pose, TeleopConfig
 
 
 @dataclass(frozen=True)
@@ -59,19 +59,8 @@ class ScriptedExpert:
         operator_overrides: Mapping[str, Any] | None = None,
         delay_steps: int = 1,
     ) -> None:
-        kwargs: dict[str, Any] = {
-            "seed": seed,
-            "scaling_min": teleop_config.scaling_min,
-            "scaling_max": teleop_config.scaling_max,
-            "alignment_rpy": teleop_config.alignment_rpy,
-        }
-        kwargs.update(operator_overrides or {})
-        self.operator = ScriptedOperator(OperatorConfig(**kwargs))
-        self.teleop = TeleopCore(teleop_config)
-        self.teleop.on_connected(0.0, True)
+        self.link = OperatorLink(teleop_config, seed, operator_overrides, delay_steps)
         self.bounds = bounds
-        self.delay_steps = int(delay_steps)
-        self._pending: deque[Pose] = deque()
         self._holding: bool | None = None
         self._closed = False
         self._last_quat: np.ndarray | None = None
@@ -80,7 +69,7 @@ class ScriptedExpert:
     @property
     def done(self) -> bool:
         """The script has finished (teleop off, hand withdrawn)."""
-        return self.operator.done
+        return self.link.operator.done
 
     def raw_action(
         self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], t: float
@@ -95,26 +84,11 @@ class ScriptedExpert:
             bool(info["peg_grasped"]),
             bool(info["success"]),
         )
-        act = self.operator.step(Observation(t, ee, peg, hole, task, self._holding))
-        self._pending.append(act.hand)
-        if len(self._pending) > self.delay_steps:
-            self.teleop.on_interface_pose(t, self._pending.popleft())
-        self.teleop.on_interface_state(
-            t,
-            InterfaceInput(
-                act.fsr_translational,
-                act.fsr_rotational,
-                act.scaling,
-                act.teleop_enabled,
-                act.gripper_closed,
-            ),
-        )
+        act = self.link.operate(Observation(t, ee, peg, hole, task, self._holding))
         self.interface = InterfaceRecord(
             (act.fsr_translational, act.fsr_rotational), act.scaling, act.teleop_enabled
         )
-        self.teleop.on_robot_pose(t, ee)
-        self.teleop.on_wrench(t, obs["wrench"][:3])
-        out = self.teleop.step(t)
+        out = self.link.command(t, ee, obs["wrench"][:3])
         assert out is not None  # the robot pose was just given
         self._holding = out.holding
         if out.gripper is not None:

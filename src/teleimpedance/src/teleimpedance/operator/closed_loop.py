@@ -15,8 +15,70 @@ from typing import Any
 
 import numpy as np
 
-from teleimpedance.operator.script import Observation, OperatorConfig, ScriptedOperator, TaskInfo
-from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore
+from teleimpedance.operator.script import (
+    Observation,
+    OperatorAction,
+    OperatorConfig,
+    ScriptedOperator,
+    TaskInfo,
+)
+from teleimpedance.teleop import Pose, TeleopConfig, TeleopCore, TeleopOutput
+
+
+class OperatorLink:
+    """The scripted operator's hand and handle as the inputs of a teleop core, without ROS.
+
+    Args:
+        teleop_config: the teleop core's settings; the operator takes its scaling range and
+            alignment from them (as the session's scripted_operator node).
+        seed: the operator's variations.
+        operator_overrides: :class:`OperatorConfig` fields to change.
+        delay_steps: hand poses reach the teleop core this many operator steps late [1].
+    """
+
+    def __init__(
+        self,
+        teleop_config: TeleopConfig,
+        seed: int,
+        operator_overrides: Mapping[str, Any] | None = None,
+        delay_steps: int = 1,
+    ) -> None:
+        kwargs: dict[str, Any] = {
+            "seed": seed,
+            "scaling_min": teleop_config.scaling_min,
+            "scaling_max": teleop_config.scaling_max,
+            "alignment_rpy": teleop_config.alignment_rpy,
+        }
+        kwargs.update(operator_overrides or {})
+        self.operator = ScriptedOperator(OperatorConfig(**kwargs))
+        self.teleop = TeleopCore(teleop_config)
+        self.teleop.on_connected(0.0, True)
+        self.delay_steps = int(delay_steps)
+        self._pending: deque[Pose] = deque()
+
+    def operate(
+        self, obs: Observation, hand_error: np.ndarray | None = None, dropped: bool = False
+    ) -> OperatorAction:
+        """One operator step at ``obs.t``: the handle's state reaches the core now, the hand
+        pose (plus ``hand_error`` [m], a tracking error) ``delay_steps`` steps later, unless
+        ``dropped`` (a starved tracker) when its turn comes."""
+        act = self.operator.step(obs)
+        hand = act.hand
+        if hand_error is not None:
+            hand = Pose(hand.position + hand_error, hand.rotation)
+        self._pending.append(hand)
+        if len(self._pending) > self.delay_steps:
+            hand = self._pending.popleft()
+            if not dropped:
+                self.teleop.on_interface_pose(obs.t, hand)
+        self.teleop.on_interface_state(obs.t, act.interface_input())
+        return act
+
+    def command(self, t: float, ee: Pose, force: np.ndarray) -> TeleopOutput | None:
+        """The teleop core's command at ``t`` [s] from the measured hand pose and force [N]."""
+        self.teleop.on_robot_pose(t, ee)
+        self.teleop.on_wrench(t, force)
+        return self.teleop.step(t)
 
 
 @dataclass
@@ -96,20 +158,11 @@ def run_closed_loop(
     from teleimpedance.sim.robot import SimRobot
 
     sim = SimRobot(sim_config, seed=seed, on_event=lambda _m: None)
-    kwargs: dict[str, Any] = {
-        "seed": seed,
-        "scaling_min": teleop_config.scaling_min,
-        "scaling_max": teleop_config.scaling_max,
-        "alignment_rpy": teleop_config.alignment_rpy,
-    }
-    kwargs.update(operator_overrides or {})
-    op = ScriptedOperator(OperatorConfig(**kwargs))
-    teleop = TeleopCore(teleop_config)
-    teleop.on_connected(0.0, True)
+    link = OperatorLink(teleop_config, seed, operator_overrides, delay_steps)
+    op = link.operator
     rng = np.random.default_rng(seed + 1000)
     steps_per_cmd = max(1, round(1.0 / (command_rate * sim.dt)))
     cmds_per_op = max(1, round(command_rate / rate))
-    pending: deque[Pose] = deque()
     phases: list[str] = []
     stiff: list[np.ndarray] = []
     forces: list[float] = []
@@ -139,29 +192,10 @@ def run_closed_loop(
                     holding,
                     reason,
                 )
-                act = op.step(obs)
-                pending.append(
-                    Pose(act.hand.position + rng.normal(0.0, noise, 3), act.hand.rotation)
-                )
                 dropped = dropout_period > 0 and (t % dropout_period) < dropout_length
-                if len(pending) > delay_steps:
-                    hand = pending.popleft()
-                    if not dropped:
-                        teleop.on_interface_pose(t, hand)
-                teleop.on_interface_state(
-                    t,
-                    InterfaceInput(
-                        act.fsr_translational,
-                        act.fsr_rotational,
-                        act.scaling,
-                        act.teleop_enabled,
-                        act.gripper_closed,
-                    ),
-                )
+                act = link.operate(obs, rng.normal(0.0, noise, 3), dropped)
             assert act is not None
-            teleop.on_robot_pose(t, ee)
-            teleop.on_wrench(t, sim.wrench[:3])
-            out = teleop.step(t)
+            out = link.command(t, ee, sim.wrench[:3])
             if out is not None:
                 holding, reason = out.holding, out.reason
                 sim.set_command(out.pose.position, out.pose.quat(), out.stiffness, out.damping)

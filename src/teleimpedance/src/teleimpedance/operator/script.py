@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.params import require_positive
-from teleimpedance.teleop.core import Pose
+from teleimpedance.teleop.core import InterfaceInput, Pose
 
 #: How long the expert holds teleop off when teleop asks it to re-engage after a fault [s].
 REENGAGE_OFF_TIME = 0.3
@@ -89,6 +89,16 @@ class OperatorAction:
     phase: str
     stage: str
     done: bool
+
+    def interface_input(self) -> InterfaceInput:
+        """The handle's state this action reports to the teleop core."""
+        return InterfaceInput(
+            self.fsr_translational,
+            self.fsr_rotational,
+            self.scaling,
+            self.teleop_enabled,
+            self.gripper_closed,
+        )
 
 
 @dataclass(frozen=True)
