@@ -11,7 +11,12 @@ import yaml
 from rosharness import ROOT
 
 from teleimpedance.extras import MissingExtraError, require_extra
-from teleimpedance.teleop.config import ConfigError, range_beyond, stiffness_ranges
+from teleimpedance.teleop.config import (
+    ConfigError,
+    range_beyond,
+    ranges_beyond,
+    stiffness_ranges,
+)
 
 CONFIG = ROOT / "src" / "teleimpedance" / "config"
 
@@ -72,6 +77,15 @@ def test_range_beyond_warns_only_above_the_robot_maximum():
     assert range_beyond("translational", (100.0, 400.0), 400.0, "N/m", "franka") is None
     text = range_beyond("translational", (150.0, 1200.0), 400.0, "N/m", "franka's controller")
     assert text and "150..1200 N/m" in text and "400 N/m" in text and "clamped" in text
+
+
+def test_ranges_beyond_checks_both_ranges_against_their_own_maximum():
+    teleop = {"fsr_translational": {"k_min": 100.0, "k_max": 400.0}}  # rotational 10..60 default
+    assert ranges_beyond(teleop, (400.0, 60.0), ("a", "b")) == []
+    (only,) = ranges_beyond(teleop, (400.0, 30.0), ("a", "franka's rot"))
+    assert only == range_beyond("rotational", (10.0, 60.0), 30.0, "Nm/rad", "franka's rot")
+    both = ranges_beyond(teleop, (300.0, 30.0), ("t-limit", "r-limit"))
+    assert len(both) == 2 and "t-limit" in both[0] and "N/m" in both[0] and "r-limit" in both[1]
 
 
 def test_a_missing_extra_is_one_line_naming_it():

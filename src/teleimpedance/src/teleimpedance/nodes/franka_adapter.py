@@ -15,7 +15,7 @@ from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
-from teleimpedance.teleop.config import range_beyond, stiffness_ranges
+from teleimpedance.teleop.config import ranges_beyond
 from teleimpedance.teleop.franka import (
     FrankaMapping,
     StiffnessSender,
@@ -97,14 +97,13 @@ class FrankaAdapterNode:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{ns}: {err}") from err
         if isinstance(params.get("teleop"), dict):  # the teleop's ranges (the one source)
-            for name, wanted, limit, unit in zip(
-                ("translational", "rotational"), stiffness_ranges(params["teleop"]),
+            for warning in ranges_beyond(
+                params["teleop"],
                 (self.mapping.translational_range[1], self.mapping.rotational_range[1]),
-                ("N/m", "Nm/rad"), strict=True,
+                (f"franka's controller ({ns}translational_range)",
+                 f"franka's controller ({ns}rotational_range)"),
             ):  # fmt: skip
-                warning = range_beyond(name, wanted, limit, unit, f"franka's controller ({ns}{name}_range)")
-                if warning:
-                    rospy.logwarn(f"franka_adapter: {warning}")
+                rospy.logwarn(f"franka_adapter: {warning}")
         if p["wrench_source"] not in ("franka_state", "f_ext"):
             raise ValueError(f"{ns}wrench_source must be franka_state or f_ext")
         self.p = p

@@ -21,7 +21,7 @@ from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimConfig, SimRobot
-from teleimpedance.teleop.config import range_beyond, stiffness_ranges
+from teleimpedance.teleop.config import ranges_beyond
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand, TaskStatus
 
 NODE_DEFAULTS: dict[str, Any] = {
@@ -112,13 +112,11 @@ class SimRobotNode:
         self.publish_object_tf = node["publish_object_tf"]
         if isinstance(teleop, dict):
             limit = config.controller.max_stiffness
-            for name, wanted, top, unit in zip(
-                ("translational", "rotational"), stiffness_ranges(teleop),
-                (float(min(limit[:3])), float(min(limit[3:]))), ("N/m", "Nm/rad"), strict=True,
+            for warning in ranges_beyond(
+                teleop, (float(min(limit[:3])), float(min(limit[3:]))),
+                (f"sim_robot ({ns}controller/max_stiffness)",) * 2,
             ):  # fmt: skip
-                warning = range_beyond(name, wanted, top, unit, f"sim_robot ({ns}controller/max_stiffness)")
-                if warning:
-                    rospy.logwarn(f"sim_robot: {warning}")
+                rospy.logwarn(f"sim_robot: {warning}")
         self.sim = SimRobot(config, seed=self.seed, on_event=rospy.logwarn)
         self.resets = 0
         # The seed of the scene now in the sim (the recorder copies it into each demo's metadata).

@@ -248,3 +248,20 @@ def range_beyond(
         f"the teleop's {name} stiffness range {wanted[0]:g}..{wanted[1]:g} {unit} goes above "
         f"{by}'s maximum {limit_max:g} {unit}: stiffer commands are clamped to it"
     )
+
+
+def ranges_beyond(
+    teleop_params: Mapping[str, Any] | None,
+    limits_max: tuple[float, float],
+    by: tuple[str, str],
+) -> list[str]:
+    """The :func:`range_beyond` warnings of both :func:`stiffness_ranges` (translational [N/m],
+    rotational [Nm/rad]) against a robot's maxima ``limits_max``, named ``by`` per range."""
+    warnings = (
+        range_beyond(name, wanted, limit, unit, who)
+        for name, wanted, limit, unit, who in zip(
+            ("translational", "rotational"), stiffness_ranges(teleop_params), limits_max,
+            ("N/m", "Nm/rad"), by, strict=True,
+        )
+    )  # fmt: skip
+    return [w for w in warnings if w]
