@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from teleimpedance.sim import scene
 from teleimpedance.sim.controller import ControllerConfigError
-from teleimpedance.sim.robot import SimConfigError, SimRobot
+from teleimpedance.sim.robot import SimConfigError, SimRobot, physics_steps
 
 
 def damping(k) -> list[float]:
@@ -370,3 +370,14 @@ def test_robot_description_has_no_broken_texture_paths():
             for line in mtl.read_text(errors="replace").splitlines():
                 if line.startswith("map_"):
                     assert (mtl.parent / line.split()[-1]).exists(), (mtl, line)
+
+
+def test_physics_steps_carry_the_fraction_so_a_time_line_gets_all_its_steps():
+    grid = np.rint(np.arange(31) * (1e9 / 30.0)).astype(np.int64)  # one second at 30 Hz [ns]
+    carry, counts = 0.0, []
+    for k in range(30):
+        n, carry = physics_steps((grid[k + 1] - grid[k]) / 1e9, 0.001, carry)
+        counts.append(n)
+    # none lost to the 1/3 ms fractions (without the carry: 30 x 33 = 990)
+    assert set(counts) == {33, 34} and sum(counts) + carry == pytest.approx(1000.0)
+    assert 0.0 <= carry < 1.0

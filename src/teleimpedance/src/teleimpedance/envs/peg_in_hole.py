@@ -39,7 +39,7 @@ from teleimpedance.action_space import (
     ActionSpace,
 )
 from teleimpedance.sim import scene as scn
-from teleimpedance.sim.robot import SimRobot
+from teleimpedance.sim.robot import SimRobot, physics_steps
 from teleimpedance.teleop.config import TeleopConfig
 from teleimpedance.teleop.stiffness import damping_for
 
@@ -237,9 +237,7 @@ class PegInHoleEnv(gym.Env):
             self._gripper = grip
         # The physics steps up to the next grid time, counted like teleimpedance-replay does.
         dt = (grid_time_ns(self._k + 1, self.rate_hz) - grid_time_ns(self._k, self.rate_hz)) / 1e9
-        self._carry += dt / sim.dt
-        n = int(self._carry)
-        self._carry -= n
+        n, self._carry = physics_steps(dt, sim.dt, self._carry)
         if n > 0:
             sim.step(n)
         self._k += 1

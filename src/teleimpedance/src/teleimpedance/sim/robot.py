@@ -138,6 +138,18 @@ class JointState:
     effort: np.ndarray
 
 
+def physics_steps(seconds: float, time_step: float, carry: float) -> tuple[int, float]:
+    """The whole physics steps of ``time_step`` [s] in an interval of ``seconds`` [s], counted
+    with the fraction of a step ``carry`` left from the intervals before: ``(steps, carry)``.
+
+    The one count of an interval's steps, so that stepping a recorded time line again
+    (the environment, the replay) gives the same physics steps.
+    """
+    carry += seconds / time_step
+    steps = int(carry)
+    return steps, carry - steps
+
+
 class SimRobot:
     """The Panda under Cartesian impedance control in the peg-in-hole scene.
 
