@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -18,16 +17,13 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+# free_port: re-exported, the tests and benchmarks take it from here.
+from teleimpedance.processes import free_port as free_port
+from teleimpedance.processes import master_env, stop_process
+
 ROOT = Path(__file__).resolve().parents[1]
 NODES_DIR = ROOT / "src" / "teleimpedance" / "nodes"
 LOG_DIR = ROOT / "build" / "test_logs"
-
-
-def free_port() -> int:
-    """A TCP port nobody listens on right now (the kernel picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def wait_for(predicate: Callable[[], Any], timeout: float, interval: float = 0.02) -> Any:
@@ -52,15 +48,7 @@ class RosCore:
 
     def env(self) -> dict[str, str]:
         """The environment a process needs to talk to this master."""
-        env = dict(os.environ)
-        env.update(
-            ROS_MASTER_URI=self.uri,
-            ROS_HOSTNAME="127.0.0.1",
-            ROS_HOME=str(LOG_DIR / "ros_home"),
-            PYTHONUNBUFFERED="1",
-        )
-        env.pop("ROS_IP", None)
-        return env
+        return master_env(self.uri, LOG_DIR / "ros_home")
 
     def start(self, timeout: float = 30.0) -> None:
         LOG_DIR.mkdir(parents=True, exist_ok=True)
@@ -89,15 +77,10 @@ class RosCore:
         wait_for(online, timeout)
 
     def stop(self) -> None:
-        if self.process is None or self.process.poll() is not None:
+        if self.process is None:
             return
         # roscore is the leader of its own session: SIGINT lets it stop rosmaster and rosout.
-        self.process.send_signal(signal.SIGINT)
-        try:
-            self.process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.process.pid, signal.SIGKILL)
-            self.process.wait()
+        stop_process(self.process, signal.SIGINT, timeout=15)
 
 
 class NodeProcess:
@@ -139,15 +122,9 @@ class NodeProcess:
         return self.log_path.read_text(errors="replace")
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            try:
-                self.process.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
+        code = stop_process(self.process, sig, timeout)
         self._log.close()
-        return int(self.process.returncode)
+        return code
 
     def kill(self) -> None:
         """SIGKILL, as a crash would."""
@@ -263,12 +240,6 @@ class LaunchProcess:
 
     def stop(self, timeout: float = 30.0) -> int:
         """SIGINT (roslaunch stops its nodes), SIGKILL to the group after ``timeout``."""
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
+        code = stop_process(self.process, signal.SIGINT, timeout)
         self._log.close()
-        return int(self.process.returncode)
+        return code

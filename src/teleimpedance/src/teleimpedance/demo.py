@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -27,12 +26,7 @@ from typing import Any
 
 import numpy as np
 
-
-def free_port() -> int:
-    """A TCP port nobody listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+from teleimpedance.processes import free_port, master_env, stop_process
 
 
 def workspace_root() -> Path:
@@ -85,13 +79,7 @@ class Launch:
         return self.process.poll() is None
 
     def stop(self, timeout: float = 25.0) -> None:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
+        stop_process(self.process, signal.SIGINT, timeout)
         self._log.close()
 
     def tail(self, n: int = 30) -> str:
@@ -103,15 +91,7 @@ class Launch:
 
 def ros_env(master_port: int, ros_home: Path) -> dict[str, str]:
     """Environment for processes that talk to the demo's own master."""
-    env = dict(os.environ)
-    env.update(
-        ROS_MASTER_URI=f"http://127.0.0.1:{master_port}",
-        ROS_HOSTNAME="127.0.0.1",
-        ROS_HOME=str(ros_home),
-        PYTHONUNBUFFERED="1",
-    )
-    env.pop("ROS_IP", None)
-    return env
+    return master_env(f"http://127.0.0.1:{master_port}", ros_home)
 
 
 def wait_master(uri: str, timeout: float) -> None:
