@@ -57,8 +57,21 @@ missing_optional_apt_packages() {
 }
 
 requirements_stamp() {
-  # Changes when the pins or the interpreter change, so pip only runs when there is work.
-  { cat "$ROOT/requirements.txt"; "$SYSTEM_PYTHON" -VV; } | sha256sum | cut -d' ' -f1
+  # Changes when the pins of requirements file $1 or the interpreter change, so pip only runs
+  # when there is work.
+  { cat "$1"; "$SYSTEM_PYTHON" -VV; } | sha256sum | cut -d' ' -f1
+}
+
+pip_in() {
+  # pip of venv $1, quietly; the rest are pip's arguments.
+  local venv="$1"
+  shift
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check "$@"
+}
+
+install_package_editable() {
+  # The package itself into venv $1 (its console scripts on the venv's PATH).
+  pip_in "$1" --no-deps --no-build-isolation -e "$ROOT/src/teleimpedance"
 }
 
 cmd_setup() {
@@ -80,10 +93,10 @@ cmd_setup() {
   fi
 
   local stamp="$VENV/.requirements.sha256" want
-  want="$(requirements_stamp)"
+  want="$(requirements_stamp "$ROOT/requirements.txt")"
   if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     log "pip install -r requirements.txt (pybullet builds from source where no wheel exists)"
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt"
+    pip_in "$VENV" -r "$ROOT/requirements.txt"
     echo "$want" >"$stamp"
   fi
 
@@ -91,8 +104,7 @@ cmd_setup() {
   if [ ! -x "$VENV/bin/teleimpedance-export" ] || [ ! -x "$VENV/bin/teleimpedance-check-impedance" ] \
     || [ ! -x "$VENV/bin/teleimpedance-generate" ]; then
     log "pip install --no-deps -e src/teleimpedance (console scripts)"
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
-      --no-build-isolation -e "$ROOT/src/teleimpedance"
+    install_package_editable "$VENV"
   fi
 }
 
@@ -104,7 +116,7 @@ cmd_setup_learn() {
     "$SYSTEM_PYTHON" -m venv "$LEARN_VENV"
   fi
   local stamp="$LEARN_VENV/.requirements.sha256" want
-  want="$({ cat "$ROOT/requirements-learn.txt"; "$SYSTEM_PYTHON" -VV; } | sha256sum | cut -d' ' -f1)"
+  want="$(requirements_stamp "$ROOT/requirements-learn.txt")"
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
     return 0
   fi
@@ -113,10 +125,9 @@ cmd_setup_learn() {
   grep -v -- '# --no-deps' "$ROOT/requirements-learn.txt" >"$with_deps"
   grep -- '# --no-deps' "$ROOT/requirements-learn.txt" | sed 's/#.*//' >"$no_deps"
   log "pip install -r requirements-learn.txt into $LEARN_VENV (torch, lerobot: several GB the first time)"
-  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$with_deps"
-  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -r "$no_deps"
-  "$LEARN_VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps \
-    --no-build-isolation -e "$ROOT/src/teleimpedance"
+  pip_in "$LEARN_VENV" -r "$with_deps"
+  pip_in "$LEARN_VENV" --no-deps -r "$no_deps"
+  install_package_editable "$LEARN_VENV"
   rm -f "$with_deps" "$no_deps"
   echo "$want" >"$stamp"
 }

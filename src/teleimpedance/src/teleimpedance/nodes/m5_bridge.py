@@ -763,7 +763,9 @@ class M5Bridge:
                 return True
         if getattr(cls, "_has_header", False):
             # One time base: the device's stamp becomes host ROS time (rosserial/timebase.py).
-            clock = link.timebases.setdefault(topic, DeviceTimebase())
+            clock = link.timebases.get(topic)
+            if clock is None:  # not setdefault: that would build a DeviceTimebase per message
+                clock = link.timebases[topic] = DeviceTimebase()
             payload = restamp(payload, clock, rospy.Time.now().to_nsec(), time.monotonic_ns())
         if self.config.batch_publish:
             link.pending.setdefault(topic, []).append(payload)

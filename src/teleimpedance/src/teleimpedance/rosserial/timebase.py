@@ -52,13 +52,6 @@ class DeviceTimebase:
     resyncs: int = 0
     clamped: int = 0
 
-    def reset(self) -> None:
-        """Forget the estimate (a new session)."""
-        self._offsets.clear()
-        self._last_out = 0
-        self._rate_ref = None
-        self._rate = 1.0
-
     def _update_rate(self, receipt_wall: int, receipt_ros: int) -> None:
         if self._rate_ref is None:
             self._rate_ref = (receipt_wall, receipt_ros)
