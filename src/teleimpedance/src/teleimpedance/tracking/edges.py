@@ -48,6 +48,56 @@ def _bilinear(gray: np.ndarray, x: float, y: float) -> float:
     return top * (1.0 - fy) + bottom * fy
 
 
+@nb.njit(cache=True, nogil=True)
+def _fit_line(points: np.ndarray, count: int) -> tuple[float, float, float, float]:
+    """Total-least-squares line through ``points[:count]`` (N, 2) [px]: the centroid and the
+    scatter matrix's main axis, as (x, y, cos, sin)."""
+    mx = 0.0
+    my = 0.0
+    for s in range(count):
+        mx += points[s, 0]
+        my += points[s, 1]
+    mx /= count
+    my /= count
+    sxx = 0.0
+    syy = 0.0
+    sxy = 0.0
+    for s in range(count):
+        ex = points[s, 0] - mx
+        ey = points[s, 1] - my
+        sxx += ex * ex
+        syy += ey * ey
+        sxy += ex * ey
+    angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    return mx, my, math.cos(angle), math.sin(angle)
+
+
+@nb.njit(cache=True, nogil=True)
+def _intersect_sides(
+    line: np.ndarray, fitted: np.ndarray, c: np.ndarray, out: np.ndarray, max_shift: float
+) -> None:
+    """Corner i of one marker is where the side ending at it (i - 1) meets the side starting
+    at it (i), ``line`` (4, 4) as :func:`_fit_line`; written to ``out`` (4, 2) when both sides
+    are ``fitted`` and it moves at most ``max_shift`` [px] from ``c`` (4, 2)."""
+    for i in range(4):
+        p = (i + 3) % 4
+        if not (fitted[i] and fitted[p]):
+            continue
+        d1x, d1y = line[p, 2], line[p, 3]
+        d2x, d2y = line[i, 2], line[i, 3]
+        det = d1y * d2x - d1x * d2y
+        if abs(det) < 1e-6:
+            continue
+        rx = line[i, 0] - line[p, 0]
+        ry = line[i, 1] - line[p, 1]
+        s1 = (ry * d2x - rx * d2y) / det
+        x = line[p, 0] + s1 * d1x
+        y = line[p, 1] + s1 * d1y
+        if math.hypot(x - c[i, 0], y - c[i, 1]) <= max_shift:
+            out[i, 0] = x
+            out[i, 1] = y
+
+
 @nb.njit(
     nb.float64[:, :, ::1](_IMAGE, _CORNERS, nb.int64, nb.float64, nb.float64, nb.float64),
     cache=True,
@@ -121,46 +171,8 @@ def _refine(
             fitted[i] = count >= 3
             if not fitted[i]:
                 continue
-            # Total-least-squares line: the centroid and the scatter matrix's main axis.
-            mx = 0.0
-            my = 0.0
-            for s in range(count):
-                mx += edge[s, 0]
-                my += edge[s, 1]
-            mx /= count
-            my /= count
-            sxx = 0.0
-            syy = 0.0
-            sxy = 0.0
-            for s in range(count):
-                ex = edge[s, 0] - mx
-                ey = edge[s, 1] - my
-                sxx += ex * ex
-                syy += ey * ey
-                sxy += ex * ey
-            angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-            line[i, 0] = mx
-            line[i, 1] = my
-            line[i, 2] = math.cos(angle)
-            line[i, 3] = math.sin(angle)
-        # Corner i is where the side ending at it (i - 1) meets the side starting at it (i).
-        for i in range(4):
-            p = (i + 3) % 4
-            if not (fitted[i] and fitted[p]):
-                continue
-            d1x, d1y = line[p, 2], line[p, 3]
-            d2x, d2y = line[i, 2], line[i, 3]
-            det = d1y * d2x - d1x * d2y
-            if abs(det) < 1e-6:
-                continue
-            rx = line[i, 0] - line[p, 0]
-            ry = line[i, 1] - line[p, 1]
-            s1 = (ry * d2x - rx * d2y) / det
-            x = line[p, 0] + s1 * d1x
-            y = line[p, 1] + s1 * d1y
-            if math.hypot(x - c[i, 0], y - c[i, 1]) <= max_shift:
-                out[k, i, 0] = x
-                out[k, i, 1] = y
+            line[i, 0], line[i, 1], line[i, 2], line[i, 3] = _fit_line(edge, count)
+        _intersect_sides(line, fitted, c, out[k], max_shift)
     return out
 
 
@@ -301,6 +313,7 @@ def _refine_strips(
     bias = np.empty((4, per_side))  # outer crossing minus the strip-centre estimate [px]
     nbias = np.zeros(4, dtype=np.int64)
     line = np.empty((4, 4))
+    all_fitted = np.ones(4, dtype=np.bool_)  # a marker reaches its corners only with all four
     side = np.empty(4)
     for k in range(m):
         c = corners[k]
@@ -406,44 +419,13 @@ def _refine_strips(
                 break
             d = np.median(bias[i, : nbias[i]]) if nbias[i] >= 2 else marker_bias
             nx, ny = normals[i, 0], normals[i, 1]
-            mx = 0.0
-            my = 0.0
             for s in range(count[i]):
                 pts[i, s, 0] -= d * nx
                 pts[i, s, 1] -= d * ny
-                mx += pts[i, s, 0]
-                my += pts[i, s, 1]
-            mx /= count[i]
-            my /= count[i]
-            sxx = 0.0
-            syy = 0.0
-            sxy = 0.0
-            for s in range(count[i]):
-                ex = pts[i, s, 0] - mx
-                ey = pts[i, s, 1] - my
-                sxx += ex * ex
-                syy += ey * ey
-                sxy += ex * ey
-            angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-            line[i, 0], line[i, 1] = mx, my
-            line[i, 2], line[i, 3] = math.cos(angle), math.sin(angle)
+            line[i, 0], line[i, 1], line[i, 2], line[i, 3] = _fit_line(pts[i], count[i])
         if not ok:
             continue
-        for i in range(4):
-            p = (i + 3) % 4
-            d1x, d1y = line[p, 2], line[p, 3]
-            d2x, d2y = line[i, 2], line[i, 3]
-            det = d1y * d2x - d1x * d2y
-            if abs(det) < 1e-6:
-                continue
-            rx = line[i, 0] - line[p, 0]
-            ry = line[i, 1] - line[p, 1]
-            s1 = (ry * d2x - rx * d2y) / det
-            x = line[p, 0] + s1 * d1x
-            y = line[p, 1] + s1 * d1y
-            if math.hypot(x - c[i, 0], y - c[i, 1]) <= max_shift:
-                out[k, i, 0] = x
-                out[k, i, 1] = y
+        _intersect_sides(line, all_fitted, c, out[k], max_shift)
         done[k] = 1
     return out
 
