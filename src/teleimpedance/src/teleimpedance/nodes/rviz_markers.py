@@ -118,7 +118,8 @@ class RvizMarkersNode:
             translational=req.translational,
             rotational=req.rotational,
         )
-        self.draw_table = p["draw_table"]
+        # The table never moves: one spec for every publish.
+        self.table = mk.table_marker(self.scene) if p["draw_table"] else None
         self.lock = threading.Lock()
         self.objects: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = (
             None
@@ -182,8 +183,8 @@ class RvizMarkersNode:
             wrench, phase = self.wrench, self.phase
             self.dirty = False
         out: list[mk.MarkerSpec] = []
-        if self.draw_table:
-            out.append(mk.table_marker(self.scene))
+        if self.table is not None:
+            out.append(self.table)
         if objects is not None:
             out.append(mk.peg_marker(self.scene, *objects[0]))
             out += mk.hole_markers(self.scene, *objects[1])
