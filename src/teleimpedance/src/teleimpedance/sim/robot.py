@@ -224,13 +224,14 @@ class SimRobot:
                 b.getLinkState(h.robot, link, computeForwardKinematics=True)[0]
             )
         self._ee_com_local = hand_rot.inv().apply(com / self.ee_mass - np.asarray(hand_ls[4]))
+        self._ee_com_local_floats = tuple(self._ee_com_local.tolist())
         self.time = self._t0
         self.steps = 0
         self._read_state()
         # Command state: hold the start pose with the default gains until a command arrives.
-        self.ctrl.reset(self.position, self.rotation, None)
+        self.ctrl.reset(self.position, self._quat, None)
         self.target_position = self.position.copy()
-        self.target_rotation = self.rotation
+        self.target_quaternion = self._quat
         self.stiffness = self.cfg.controller.default_stiffness.copy()
         self.damping = self.cfg.controller.default_damping.copy()
         self.command_time: float | None = None
@@ -302,7 +303,7 @@ class SimRobot:
             )
             return False
         self.target_position = p
-        self.target_rotation = Rotation.from_quat(qt / norm)
+        self.target_quaternion = tuple((qt / norm).tolist())
         self.stiffness, self.damping = self.ctrl.clamp_gains(k, d)
         self.last_clamp = _clamp_report(k, d, self.stiffness, self.damping)
         if self.last_clamp:
@@ -357,10 +358,10 @@ class SimRobot:
         if not self.holding:
             self.holding = True
             self.target_position = self.position.copy()
-            self.target_rotation = self.rotation
+            self.target_quaternion = self._quat
             # Hold starting from where the hand is: also restart the target filter there.
             self.ctrl.position_d = self.position.copy()
-            self.ctrl.rotation_d = self.rotation
+            self.ctrl.quaternion_d = self._quat
         self.hold_reason = reason
         if not self._logged_episode:
             self._logged_episode = True
@@ -378,11 +379,21 @@ class SimRobot:
         self.dq = np.asarray(self.dq9[:7])
         ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
         self.position = np.asarray(ls[4])
+        self._quat = ls[5]  # the controller's (a tuple: its algebra is on floats)
         self.quaternion = np.asarray(ls[5])
-        self.rotation = Rotation.from_quat(self.quaternion)
-        self._rot_matrix = np.asarray(b.getMatrixFromQuaternion(ls[5])).reshape(3, 3)
-        self._com_world = np.asarray(ls[0])
-        self._ft = np.asarray(b.getJointState(h.robot, h.hand_link)[2])
+        self._rot_matrix = b.getMatrixFromQuaternion(ls[5])  # row-major 3x3, 9 floats
+        self._com_world = ls[0]
+        self._ft = b.getJointState(h.robot, h.hand_link)[2]
+
+    @property
+    def rotation(self) -> Rotation:
+        """The hand's orientation in panda_link0."""
+        return Rotation.from_quat(self.quaternion)
+
+    @property
+    def target_rotation(self) -> Rotation:
+        """The commanded (unfiltered) hand orientation."""
+        return Rotation.from_quat(self.target_quaternion)
 
     def _jacobian(self) -> np.ndarray:
         # pybullet's localPosition is relative to the link's centre of mass: the hand frame origin
@@ -405,24 +416,25 @@ class SimRobot:
         external = -support - gravity of the hand subtree (the hand's own weight removed; what the
         fingers hold counts as external, like franka's O_F_ext_hat_K without a configured load).
         """
-        rot = self._rot_matrix
-        f_support = rot @ self._ft[:3]
-        # pybullet reports the moment about the hand link's centre of mass: move it to the origin.
-        c = self._com_world - self.position
-        m_support = rot @ self._ft[3:] + np.array(
-            [
-                c[1] * f_support[2] - c[2] * f_support[1],
-                c[2] * f_support[0] - c[0] * f_support[2],
-                c[0] * f_support[1] - c[1] * f_support[0],
-            ]
-        )
-        g = np.array([0.0, 0.0, self.cfg.gravity])
-        f_g = self.ee_mass * g
-        # Gravity moment about the hand origin: r_com x (m g), g along z only.
-        r = rot @ self._ee_com_local
+        # 3-vector algebra on floats: numpy costs more per call than these few products.
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._rot_matrix
+        fx, fy, fz, mx, my, mz = self._ft
+        sx = r00 * fx + r01 * fy + r02 * fz  # f_support = R f (base frame)
+        sy = r10 * fx + r11 * fy + r12 * fz
+        sz = r20 * fx + r21 * fy + r22 * fz
+        # pybullet reports the moment about the hand link's centre of mass: move it to the origin,
+        # m_support = R m + c x f_support with c = com - origin.
+        px, py, pz = self.position.tolist()
+        cx, cy, cz = self._com_world[0] - px, self._com_world[1] - py, self._com_world[2] - pz
+        nx = r00 * mx + r01 * my + r02 * mz + cy * sz - cz * sy
+        ny = r10 * mx + r11 * my + r12 * mz + cz * sx - cx * sz
+        nz = r20 * mx + r21 * my + r22 * mz + cx * sy - cy * sx
+        # Gravity of the hand subtree, m g along z, and its moment r_com x (m g) about the origin.
+        lx, ly, lz = self._ee_com_local_floats
+        rx = r00 * lx + r01 * ly + r02 * lz
+        ry = r10 * lx + r11 * ly + r12 * lz
         mgz = self.ee_mass * self.cfg.gravity
-        m_g = np.array([r[1] * mgz, -r[0] * mgz, 0.0])
-        raw = np.concatenate([-f_support - f_g, -m_support - m_g])
+        raw = np.array((-sx, -sy, -sz - mgz, -nx - ry * mgz, -ny + rx * mgz, -nz))
         self._wrench_raw = raw
         self.wrench = self.wrench + self._wrench_alpha * (raw - self.wrench)
 
@@ -452,12 +464,12 @@ class SimRobot:
                 self.q,
                 self.dq,
                 self.position,
-                self.rotation,
+                self._quat,
                 jac,
                 tau_gc,
                 mass,
                 self.target_position,
-                self.target_rotation,
+                self.target_quaternion,
                 self.stiffness,
                 self.damping,
             )
