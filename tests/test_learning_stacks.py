@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from teleimpedance.envs.generate import main as generate_main
 from teleimpedance.export import synth
 from teleimpedance.export.cli import main as export_main
 
@@ -98,6 +99,47 @@ def test_lerobot_loads_its_export_and_agrees_with_the_npz(tmp_path: Path) -> Non
                     str(tmp_path / "npz"))  # fmt: skip
     assert out["lerobot"]["episodes"] == 2
     assert max(out["lerobot"]["image_mae"]) < 0.03
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_generated_lerobot_dataset_loads_and_equals_the_generated_npz(tmp_path: Path) -> None:
+    """teleimpedance-generate --format lerobot (in the learning venv) writes the episodes the
+    npz generation writes: the physics is deterministic, so the frames agree value by value;
+    the index carries the dataset's bounds and statistics, as an export's."""
+    argv = ["--demos", "2", "--seed", "4", "--time-limit", "1.5", "--no-progress"]
+    assert generate_main([*argv, "-o", str(tmp_path / "npz")]) == 0
+    code = "import sys; from teleimpedance.envs.generate import main; sys.exit(main(sys.argv[1:]))"
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env.update(HF_HUB_OFFLINE="1", HF_HOME=str(tmp_path / "hf"))
+    proc = subprocess.run(
+        [str(learn_python()), "-c", code, *argv, "--format", "lerobot", "-o", str(tmp_path / "lr")],
+        capture_output=True, text=True, timeout=600, env=env,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-6000:]
+    index = json.loads((tmp_path / "lr" / "index.json").read_text())
+    assert [d["file"] for d in index["demos"]] == ["lerobot:episode_0", "lerobot:episode_1"]
+    npz_index = json.loads((tmp_path / "npz" / "index.json").read_text())
+    assert index["action_space"] == npz_index["action_space"]
+    assert index["statistics"]["actions"] == npz_index["statistics"]["actions"]
+    out = run_learn(str(CHECKS / "check_lerobot.py"), str(tmp_path / "lr" / "lerobot"),
+                    str(tmp_path / "npz"))  # fmt: skip
+    assert out["lerobot"]["episodes"] == 2 and out["lerobot"]["image_mae"] == []
+
+
+def test_generate_lerobot_without_lerobot_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    try:
+        import lerobot  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("lerobot is installed in this venv")
+    argv = ["--demos", "1", "--format", "lerobot", "-o", str(tmp_path / "o"), "--no-progress"]
+    assert generate_main(argv) == 2
+    assert "teleimpedance[lerobot]" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "index.json").exists()  # nothing half-written
+    assert generate_main([*argv[:-3], "--rate", "29.5", "-o", str(tmp_path / "p")]) == 2
+    assert "integer --rate" in capsys.readouterr().err
 
 
 def test_lerobot_format_without_lerobot_is_a_clear_error(tmp_path: Path, capsys) -> None:

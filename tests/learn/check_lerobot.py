@@ -39,6 +39,9 @@ for ep in extra["episodes"]:
             )
             assert item["task"] == "peg_in_hole", item["task"]
             for cam in ("static", "wrist"):
+                if f"obs/images/{cam}" not in z:  # a low-dim dataset
+                    assert f"observation.images.{cam}" not in item, cam
+                    continue
                 img = item[f"observation.images.{cam}"].numpy()  # C, H, W float in [0, 1]
                 ref = z[f"obs/images/{cam}"][k].astype(np.float64) / 255.0
                 mae = float(np.abs(np.transpose(img, (1, 2, 0)) - ref).mean())

@@ -265,21 +265,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.format == "lerobot":
-        # not wired to export.lerobot_writer yet (it runs in the learning venv, from one process)
-        print(
-            "error: --format lerobot is not supported by the generator yet: write npz or hdf5 "
-            "(teleimpedance-export --format lerobot writes LeRobot from recorded bags)",
-            file=sys.stderr,
-        )
+    if args.format == "lerobot" and args.rate != int(args.rate):
+        print(f"error: --format lerobot needs an integer --rate, got {args.rate}", file=sys.stderr)
         return 2
     from tqdm import tqdm
 
     from teleimpedance.export.cli import ENV_ARGS
+    from teleimpedance.export.lerobot_writer import LEROBOT_DIR, LeRobotUnavailable
     from teleimpedance.export.writers import HDF5_NAME, INDEX_NAME, write_dataset
 
     out: Path = args.output
-    target = out / (HDF5_NAME if args.format == "hdf5" else INDEX_NAME)
+    target = out / {"npz": INDEX_NAME, "hdf5": HDF5_NAME, "lerobot": LEROBOT_DIR}[args.format]
     if target.exists() and not args.force:
         print(f"error: {target} exists (use --force to overwrite)", file=sys.stderr)
         return 2
@@ -314,6 +310,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         write_dataset(counted(), out, args.format, settings, ENV_ARGS, args.valid_fraction,
                       args.compress)  # fmt: skip
+    except LeRobotUnavailable as err:  # before the first demo: nothing generated, nothing lost
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     finally:
         bar.close()
     print(

@@ -23,20 +23,20 @@ from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from teleimpedance.action_space import ACTION_NAMES, ActionSpace
+from teleimpedance.action_space import ACTION_NAMES
 from teleimpedance.export.core import DEFAULT_RATE_HZ, ConvertError, Demo, convert, demo_name
 from teleimpedance.export.lerobot_writer import LEROBOT_DIR, LeRobotExport, LeRobotUnavailable
-from teleimpedance.export.stats import combine
 from teleimpedance.export.writers import (
     HDF5_NAME,
     INDEX_NAME,
     Hdf5Dataset,
+    dataset_action_space,
+    dataset_info,
     merge_hdf5,
     renormalize_hdf5_group,
     renormalize_npz,
     set_dataset_attrs,
+    stale_demos,
     summary,
     write_hdf5_demo,
     write_index,
@@ -222,14 +222,6 @@ def _unique_names(bags: Sequence[Path]) -> list[str]:
     return names
 
 
-def dataset_action_space(demos: Sequence[dict[str, Any]]) -> ActionSpace:
-    """The bounds covering every demo's (their union); the defaults when there is none."""
-    spaces = [ActionSpace.from_bounds(d["action_space"]) for d in demos if d.get("action_space")]
-    if not spaces:
-        return ActionSpace.default()
-    return spaces[0].covering(np.array([b for sp in spaces[1:] for b in (sp.low, sp.high)]))
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the export; returns the exit code."""
     args = build_parser().parse_args(argv)
@@ -311,7 +303,7 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
             "image_downscale": args.image_downscale,
         }
         space = dataset_action_space(demos)
-        stale = [d for d in demos if d.get("action_space") != space.to_bounds()]
+        stale = stale_demos(demos, space)
         env_args = {
             **ENV_ARGS,
             "teleimpedance": {"action_names": list(ACTION_NAMES), "rate_hz": args.rate},
@@ -344,22 +336,18 @@ def _export(args: argparse.Namespace, bags: list[Path], out: Path) -> int:
                 f.close()
         for d in stale:
             d["action_space"] = space.to_bounds()
-        dataset_info = {
-            "action_space": space.to_bounds(),
-            "statistics": combine(d.pop("_statistics") for d in demos),
-            "rate_hz": args.rate,
-        }
+        info = dataset_info(demos, space, args.rate)
         if isinstance(direct, LeRobotExport):
             if demos:
-                direct.finish(dataset_info)
+                direct.finish(info)
             direct.abort()  # no-op after finish
         elif direct is not None:
             if demos:
-                direct.finish(env_args, args.valid_fraction, dataset_info)
+                direct.finish(env_args, args.valid_fraction, info)
             direct.abort()  # no-op after finish; no demos: no dataset file, as with parts
         elif args.format == "hdf5" and demos:
-            set_dataset_attrs(out / HDF5_NAME, dataset_info)
-        write_index(out, demos, failed, settings, dataset_info)
+            set_dataset_attrs(out / HDF5_NAME, info)
+        write_index(out, demos, failed, settings, info)
     finally:
         if direct is not None:
             direct.abort()

@@ -392,6 +392,33 @@ class Hdf5Dataset:
         self.tmp.unlink(missing_ok=True)
 
 
+def dataset_action_space(demos: Sequence[dict[str, Any]]) -> ActionSpace:
+    """The bounds covering every demo's (their union); the defaults when there is none."""
+    spaces = [ActionSpace.from_bounds(d["action_space"]) for d in demos if d.get("action_space")]
+    if not spaces:
+        return ActionSpace.default()
+    return spaces[0].covering(np.array([b for sp in spaces[1:] for b in (sp.low, sp.high)]))
+
+
+def stale_demos(demos: Sequence[dict[str, Any]], space: ActionSpace) -> list[dict[str, Any]]:
+    """The index entries whose actions were normalised with other bounds than ``space``'s."""
+    return [d for d in demos if d.get("action_space") != space.to_bounds()]
+
+
+def dataset_info(
+    demos: Sequence[dict[str, Any]], space: ActionSpace, rate_hz: float
+) -> dict[str, Any]:
+    """The dataset-wide entries of ``index.json`` and the HDF5 attributes (the demos' own
+    statistics are taken out of their entries)."""
+    from teleimpedance.export.stats import combine
+
+    return {
+        "action_space": space.to_bounds(),
+        "statistics": combine(d.pop("_statistics") for d in demos),
+        "rate_hz": rate_hz,
+    }
+
+
 def write_dataset(
     demos: Iterable[Demo],
     out_dir: Path,
@@ -404,23 +431,52 @@ def write_dataset(
     """Write demonstrations made in memory (not from bags) the way the export writes them.
 
     ``fmt`` ``"npz"``: one ``.npz`` per demo; ``"hdf5"``: ``dataset.hdf5`` written demo by demo
-    (:class:`Hdf5Dataset`); both with ``index.json``. Returns the index entries, in order.
+    (:class:`Hdf5Dataset`); ``"lerobot"``: a LeRobot dataset (``lerobot/``, needs lerobot:
+    :class:`~teleimpedance.export.lerobot_writer.LeRobotUnavailable` otherwise; an integer
+    ``settings["rate_hz"]``); each with ``index.json``. As in the export, the dataset's action
+    bounds cover every demo's, demos normalised with narrower ones get their actions again
+    (npz, HDF5; LeRobot episodes cannot be rewritten: a warning), and the dataset's statistics
+    go into the index (and the HDF5 attributes). Returns the index entries, in order.
     """
-    if fmt not in ("npz", "hdf5"):
-        raise ValueError(f"format must be 'npz' or 'hdf5', got {fmt!r}")
+    if fmt not in ("npz", "hdf5", "lerobot"):
+        raise ValueError(f"format must be 'npz', 'hdf5' or 'lerobot', got {fmt!r}")
     out_dir.mkdir(parents=True, exist_ok=True)
-    dataset = Hdf5Dataset(out_dir / HDF5_NAME) if fmt == "hdf5" else None
+    rate = settings["rate_hz"]
+    dataset: Any = None
+    if fmt == "hdf5":
+        dataset = Hdf5Dataset(out_dir / HDF5_NAME)
+    elif fmt == "lerobot":
+        from teleimpedance.export.lerobot_writer import LeRobotExport
+
+        dataset = LeRobotExport(out_dir, rate)
     entries: list[dict[str, Any]] = []
     try:
         for demo in demos:
-            if dataset is not None:
+            if fmt == "hdf5":
                 entries.append(summary(demo, f"{HDF5_NAME}:data/{dataset.add(demo)}"))
+            elif fmt == "lerobot":
+                entries.append(summary(demo, dataset.add(demo)))
             else:
                 entries.append(summary(demo, write_npz(demo, out_dir, compress=compress).name))
-        if dataset is not None and entries:
-            dataset.finish(env_args, valid_fraction)
+        space = dataset_action_space(entries)
+        stale = stale_demos(entries, space)
+        for e in stale:
+            if fmt == "npz":
+                e["_statistics"]["actions"] = renormalize_npz(out_dir / e["file"], space)
+            elif fmt == "hdf5":
+                group = dataset.file[e["file"].split(":", 1)[1]]
+                e["_statistics"]["actions"] = renormalize_hdf5_group(group, space)
+            else:
+                e["warnings"] = [*e["warnings"], "actions normalised with the demo's own bounds"]
+                continue
+            e["action_space"] = space.to_bounds()
+        info = dataset_info(entries, space, rate)
+        if entries and fmt == "hdf5":
+            dataset.finish(env_args, valid_fraction, info)
+        elif entries and fmt == "lerobot":
+            dataset.finish(info)
     finally:
         if dataset is not None:
             dataset.abort()  # no-op after finish
-    write_index(out_dir, entries, [], settings)
+    write_index(out_dir, entries, [], settings, info)
     return entries
