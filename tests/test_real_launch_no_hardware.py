@@ -79,6 +79,27 @@ def test_real_launch_without_hardware_names_each_missing_part_once(tmp_path):
             assert "robot/ee_pose" in waiting[0]
             assert "Traceback" not in t and "has died" not in t, t[-4000:]
 
+            # A teleop command (damping ratio 0.707 of a unit inertia): the adapter says once
+            # that franka's controller applies its own damping (docs/messages.md#damping).
+            command = (
+                "{pose: {position: {x: 0.5, y: 0.0, z: 0.4}, orientation: {x: 1.0, y: 0.0, "
+                "z: 0.0, w: 0.0}}, stiffness: [400, 400, 400, 20, 20, 20], "
+                "damping: [28.28, 28.28, 28.28, 6.324, 6.324, 6.324]}"
+            )
+            pub = subprocess.Popen(
+                ["rostopic", "pub", "-r", "20", "/teleop/command",
+                 "teleimpedance_msgs/ImpedanceCommand", command],
+                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            )  # fmt: skip
+            try:
+                wait_for(lambda: "commanded damping" in text(), 30, interval=0.5)
+                time.sleep(1.5)  # more commands: still one line
+            finally:
+                pub.terminate()
+                pub.wait(10)
+            lines = [line for line in text().splitlines() if "commanded damping" in line]
+            assert len(lines) == 1 and "0.71" in lines[0] and "2 sqrt(k)" in lines[0], lines
+
             launch.send_signal(signal.SIGINT)
             launch.wait(60)
         t = text()

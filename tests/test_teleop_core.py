@@ -15,6 +15,7 @@ from teleimpedance.teleop.haptic import haptic_intensity
 from teleimpedance.teleop.stiffness import (
     StiffnessShaper,
     damping_for,
+    damping_ratio,
     fsr_to_stiffness,
     press_fraction,
 )
@@ -202,6 +203,9 @@ def test_damping_formula():
     k = np.array([400.0, 900.0, 0.0, 16.0, 25.0, 1.0])
     assert np.allclose(damping_for(k), 2 * 0.707 * np.sqrt(k))
     assert np.allclose(damping_for(np.array([-5.0])), [0.0])
+    # the ratio is the inverse, per axis; undefined without stiffness
+    ratio = damping_ratio(k, damping_for(k, 0.5))
+    assert np.allclose(ratio[k > 0], 0.5) and np.isnan(ratio[k == 0]).all()
 
 
 def test_command_carries_stiffness_and_damping_in_range():

@@ -54,7 +54,7 @@ scene:
 controller:
   # Stiffness and damping until the first valid command arrives (hold the ready pose).
   default_stiffness: [600.0, 600.0, 600.0, 30.0, 30.0, 30.0]   # x y z [N/m], rx ry rz [Nm/rad]
-  default_damping: [34.6, 34.6, 34.6, 7.7, 7.7, 7.7]           # per unit mass, see README [N s/m, Nm s/rad]
+  default_damping: [34.6, 34.6, 34.6, 7.7, 7.7, 7.7]           # of a unit task-space inertia (docs/messages.md) [N s/m, Nm s/rad]
   max_stiffness: [3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0] # clamp of the commanded stiffness (min 0)
   max_damping: [300.0, 300.0, 300.0, 60.0, 60.0, 60.0]         # clamp of the commanded damping (min 0)
   damping_uses_inertia: true      # true: D = L^1/2 diag(d/2) + diag(d/2) L^1/2 (L task-space inertia); false: D = diag(d)

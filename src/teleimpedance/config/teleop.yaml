@@ -21,7 +21,7 @@ fsr_rotational:
   k_max: 60.0                  # [Nm/rad] rx/ry/rz stiffness at full press
 stiffness_rate_translational: 3000.0  # [N/m/s] rate limit of each translational stiffness
 stiffness_rate_rotational: 100.0      # [Nm/rad/s] rate limit of each rotational stiffness
-damping_ratio: 0.707           # [1] d = 2 * ratio * sqrt(k), unit mass per axis
+damping_ratio: 0.707           # [1] the command's damping d = 2 * ratio * sqrt(k): of a unit task-space inertia
 
 scaling_min: 0.2               # [1] motion-scaling factor at slider 0
 scaling_max: 2.0               # [1] motion-scaling factor at slider 1 (slider 0.444 -> 1.0)

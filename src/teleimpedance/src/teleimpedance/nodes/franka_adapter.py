@@ -16,6 +16,7 @@ from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop.config import ranges_beyond
+from teleimpedance.teleop.stiffness import damping_ratio
 from teleimpedance.teleop.franka import (
     FrankaMapping,
     StiffnessSender,
@@ -117,6 +118,7 @@ class FrankaAdapterNode:
         self.cond = threading.Condition()
         self.problems: tuple[str, ...] = ()
         self.ee_rotation: Rotation | None = None
+        self.damping_reported = False  # the command's damping is not applied: said once
 
         self.pub_eq = rospy.Publisher(self.equilibrium_topic, PoseStamped, queue_size=1)
         self.pub_wrench = rospy.Publisher("robot/wrench", WrenchStamped, queue_size=10)
@@ -208,6 +210,16 @@ class FrankaAdapterNode:
         eq.header.frame_id = self.base_frame
         fill_pose(eq.pose, hand_to_ee_pose(hand, self.mapping))
         self.pub_eq.publish(eq)
+        if not self.damping_reported:
+            ratio = damping_ratio(msg.stiffness, msg.damping)
+            if np.any(np.abs(ratio[np.isfinite(ratio)] - 1.0) > 0.05):
+                self.damping_reported = True
+                rospy.loginfo(
+                    "franka_adapter: the commanded damping (ratio %s of a unit inertia) is not "
+                    "applied: franka's cartesian_impedance_example_controller uses 2 sqrt(k) "
+                    "(ratio 1 of a unit inertia; docs/messages.md#damping)",
+                    np.round(ratio, 2).tolist(),
+                )
         request = self.sender.update(rospy.get_time(), msg.stiffness)
         if request is not None:
             with self.cond:

@@ -45,16 +45,25 @@ def fsr_to_stiffness(raw: float, cal: FsrCalibration) -> float:
 
 
 def damping_for(stiffness: np.ndarray, ratio: float = 0.707) -> np.ndarray:
-    """Damping by double diagonalisation with unit mass: ``d = 2 * ratio * sqrt(k)``.
+    """The command's damping: that of a unit task-space inertia, ``d = 2 * ratio * sqrt(k)``
+    (the controller scales it by the arm's inertia: double diagonalisation; docs/messages.md).
 
     Args:
         stiffness: the six stiffnesses [N/m, Nm/rad]; negatives count as 0.
         ratio: damping ratio [1].
 
     Returns:
-        The six dampings [N s/m, Nm s/rad].
+        The six dampings [N s/m, Nm s/rad] of a unit inertia.
     """
     return 2.0 * ratio * np.sqrt(np.clip(np.asarray(stiffness, dtype=float), 0.0, None))
+
+
+def damping_ratio(stiffness: np.ndarray, damping: np.ndarray) -> np.ndarray:
+    """The damping ratios of a command, ``d / (2 sqrt(k))`` [1] (the inverse of
+    :func:`damping_for`); NaN where the stiffness is 0."""
+    k = np.sqrt(np.clip(np.asarray(stiffness, dtype=float), 0.0, None))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(k > 0, np.asarray(damping, dtype=float) / (2.0 * k), np.nan)
 
 
 class StiffnessShaper:
