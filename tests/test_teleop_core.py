@@ -28,12 +28,17 @@ def state(teleop=True, fsr_t=200, fsr_r=200, scaling=0.5, gripper=False) -> Inte
     return InterfaceInput(float(fsr_t), float(fsr_r), scaling, teleop, gripper)
 
 
-def make_core(**overrides) -> TeleopCore:
+def make_core(switched_off_first: bool = True, **overrides) -> TeleopCore:
+    """A core that has seen the robot and the device; ``switched_off_first``: and the device
+    with teleop off, so that the first teleop on engages (a core that never saw teleop off
+    waits for off -> on)."""
     params = {"scaling_min": 0.5, "scaling_max": 1.5, "max_speed": 10.0, "max_angular_speed": 50.0}
     params.update(overrides)
     core = TeleopCore(TeleopConfig.from_dict(params))
     core.on_robot_pose(0.0, ROBOT0)
     core.on_connected(0.0, True)
+    if switched_off_first:
+        core.on_interface_state(0.0, state(teleop=False))
     return core
 
 
@@ -53,7 +58,7 @@ def hand_at(x: float, y: float = 0.0, z: float = 0.1, yaw: float = 0.0) -> Pose:
 
 
 def test_first_command_holds_the_measured_pose():
-    core = make_core()
+    core = make_core(switched_off_first=False)
     assert core.step(0.0) is not None
     out = core.step(0.01)
     assert np.allclose(out.pose.position, ROBOT0.position)
@@ -364,10 +369,25 @@ def test_bad_input_is_rejected():
         Pose.from_arrays([0, 0, float("nan")], [0, 0, 0, 1])
     with pytest.raises(ValueError):
         Pose.from_arrays([0, 0, 0], [0, 0, 0, 0])
-    core = make_core()
+    core = make_core(switched_off_first=False)
     core.on_interface_state(0.0, InterfaceInput(0, 0, float("nan"), True, False))
     assert core.rejected_inputs == 1
     assert core.hold_reason(0.0) == "no interface state yet"
+
+
+def test_a_core_started_with_teleop_on_waits_for_the_operator_to_engage():
+    """A respawned teleop node finds the device showing teleop on: it holds until the operator
+    switches teleop off and on (no motion the operator did not start), then clutches."""
+    core = make_core(switched_off_first=False)
+    for i in range(10):
+        out = feed(core, i * 0.01, hand_at(0.1 + 0.01 * i), state(teleop=True))
+        assert out.holding and out.reason == "re-engage: switch teleop off and on"
+        assert np.allclose(out.pose.position, ROBOT0.position)
+    feed(core, 0.1, hand_at(0.2), state(teleop=False))
+    out = feed(core, 0.11, hand_at(0.2), state(teleop=True))
+    assert not out.holding and np.allclose(out.pose.position, ROBOT0.position)
+    out = feed(core, 0.2, hand_at(0.25), state(teleop=True))  # then it follows: +5 cm
+    assert np.allclose(out.pose.position, ROBOT0.position + [0.05, 0.0, 0.0], atol=1e-9)
 
 
 def test_gripper_command_on_change_only():

@@ -168,7 +168,10 @@ class TeleopCore:
         self._scale_anchor = 1.0
         self._reason: str | None = None  # None: never stepped
         self._gripper_sent: bool | None = None
-        self._latched = False  # a latching fault happened; cleared by teleop off
+        # A latching fault happened; cleared by teleop off. A core that starts (a respawned
+        # teleop node) with the device already showing teleop on has not seen the operator
+        # engage: it waits for off -> on as after a fault.
+        self._latched = config.reengage_after_fault
         self._clamped = ""
         self.rejected_inputs = 0
 
