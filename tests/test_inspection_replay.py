@@ -130,10 +130,12 @@ def test_replay_launch_shows_the_recorded_demo_in_rviz(recorded):
     assert np.max(np.linalg.norm(poses[:, :3] - poses[0, :3], axis=1)) > 0.03, "hand did not move"
 
     xvfb = XvfbDisplay()
-    # Looping, so the probe (a process that takes a while to start) sees the playback.
+    # Looping a 4 s segment, so the probe (a process that takes a while to start) sees the
+    # playback, and the clock jumps back several times while it looks.
     launch = LaunchProcess(
-        core, REPLAY, [f"bag:={bag}", "loop:=true"], name="replay_launch", env=xvfb.env({})
-    )
+        core, REPLAY, [f"bag:={bag}", "loop:=true", "duration:=4"], name="replay_launch",
+        env=xvfb.env({}),
+    )  # fmt: skip
     try:
         wait_for(lambda: {"/visualization/markers", "/clock"} <= _topics(core), 60)
         probe = subprocess.run(
@@ -157,6 +159,9 @@ def test_replay_launch_shows_the_recorded_demo_in_rviz(recorded):
     running = log.split("killing on exit", 1)[0]
     errors = [line for line in running.splitlines() if "ERROR" in line]
     assert not errors, "\n".join(errors)
+    # the clock jumps back at each loop: no node's timer may die of it
+    assert "Detected jump back in time" in running or "Moved backwards in time" in running
+    assert "Traceback" not in running, running[-4000:]
 
     assert seen["robot_description"] and seen["clock_advanced"], seen
     assert set(LINKS) <= set(seen["links"]), seen["links"]

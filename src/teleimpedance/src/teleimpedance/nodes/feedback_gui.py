@@ -152,8 +152,10 @@ class FeedbackGuiNode:
         sub("interface/tracking", TrackingStatus, self.on_tracking, queue_size=1)
         sub("sim/task", TaskStatus, self.on_task, queue_size=1)
         self.recorder_sub = None
-        self.timer = rospy.Timer(rospy.Duration(idle_period), self.on_idle)
-        self.recorder_timer = rospy.Timer(rospy.Duration(1.0), self.find_recorder)
+        # reset=True: a replayed bag's clock jumps back at each loop, which ends a plain
+        # rospy.Timer's thread (ROSTimeMovedBackwardsException)
+        self.timer = rospy.Timer(rospy.Duration(idle_period), self.on_idle, reset=True)
+        self.recorder_timer = rospy.Timer(rospy.Duration(1.0), self.find_recorder, reset=True)
 
     def find_recorder(self, _event: Any) -> None:
         if self.recorder_sub is not None:

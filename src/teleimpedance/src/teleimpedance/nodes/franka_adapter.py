@@ -16,7 +16,6 @@ from teleimpedance.ros.node import start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop.config import ranges_beyond
-from teleimpedance.teleop.stiffness import damping_ratio
 from teleimpedance.teleop.franka import (
     FrankaMapping,
     StiffnessSender,
@@ -25,6 +24,7 @@ from teleimpedance.teleop.franka import (
     o_t_ee_to_pose,
     wrench_k_to_base,
 )
+from teleimpedance.teleop.stiffness import damping_ratio
 from teleimpedance_msgs.msg import GripperCommand, ImpedanceCommand
 
 DEFAULTS: dict[str, Any] = {
@@ -129,7 +129,7 @@ class FrankaAdapterNode:
         self.gripper = self.setup_gripper()
         threading.Thread(target=self.reconfigure_worker, daemon=True).start()
         self.check(None)
-        self.timer = rospy.Timer(rospy.Duration(p["check_period"]), self.check)
+        self.timer = rospy.Timer(rospy.Duration(p["check_period"]), self.check, reset=True)
 
     # ---------------------------------------------------------------- setup and checks
     def setup_wrench(self) -> None:

@@ -71,7 +71,9 @@ class ScriptedOperatorNode:
         rospy.Subscriber("sim/task", TaskStatus, self.on_task, queue_size=1)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_ee, queue_size=1)
         rospy.Subscriber("teleop/status", String, self.on_status, queue_size=5)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / float(node["rate"])), self.on_timer)
+        self.timer = rospy.Timer(
+            rospy.Duration(1.0 / float(node["rate"])), self.on_timer, reset=True
+        )
 
     def on_objects(self, msg: PoseArray) -> None:
         if len(msg.poses) < 2:

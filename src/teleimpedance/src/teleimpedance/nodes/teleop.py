@@ -126,7 +126,7 @@ class TeleopNode:
         rospy.Subscriber("interface/connected", Bool, self.on_connected, queue_size=2)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
         rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
-        self.timer = rospy.Timer(rospy.Duration(self.watchdog_period), self.on_timer)
+        self.timer = rospy.Timer(rospy.Duration(self.watchdog_period), self.on_timer, reset=True)
         self.started = time.monotonic()
         self.last_rx: dict[str, float] = {}
         self.last_missing: tuple[str, ...] = ()

@@ -114,7 +114,7 @@ class VirtualWebcamNode:
         rospy.Subscriber(
             "operator/hand_pose", PoseStamped, self.on_pose, queue_size=5, tcp_nodelay=True
         )
-        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer, reset=True)
 
     def on_pose(self, msg: PoseStamped) -> None:
         q = msg.pose.orientation
