@@ -53,6 +53,10 @@ def check_demo(summary: dict) -> dict:
     assert report.passed, format_table(summary["dataset"][0], report)
     meta = json.loads(str(data["__meta__"]))
     assert meta["impedance_requirements"]["passed"] is True, meta.get("impedance_requirements")
+    # provenance: the parameters of the nodes that made the data, the two camera processes too
+    for node in ("sim_robot", "teleop", "scripted_operator", "sim_cameras_static", "sim_cameras_wrist"):
+        assert node in meta["config"], sorted(meta["config"])
+    assert meta["config"]["sim_cameras_wrist"]["rate_hz"] > 0, meta["config"]["sim_cameras_wrist"]
     carry = next(v for v in report.phases if v.phase == "carry")
     low = arrays["actions/stiffness"].copy()
     low[(t >= carry.start) & (t <= carry.end)] = [150.0] * 3 + [10.0] * 3

@@ -117,6 +117,23 @@ def main(argv: list[str] | None = None) -> int:
         wait_for(lambda: "replay: playing" in replay.log_text(), 120)
         wait_for(lambda: rviz_window_up(display), 180, interval=1.0)
         time.sleep(6.0)  # the robot model and the images loaded
+        # At each loop the clock jumps back and rviz clears its TF buffer (the robot model is
+        # red until new transforms arrive): grab 1 s into a loop, not at a restart.
+        from rosgraph_msgs.msg import Clock
+
+        restarted = threading.Event()
+        last = [0.0]
+
+        def on_clock(msg: Clock) -> None:
+            now = msg.clock.to_sec()
+            if now < last[0] - 0.5:
+                restarted.set()
+            last[0] = now
+
+        clock_sub = rospy.Subscriber("/clock", Clock, on_clock, queue_size=10)
+        restarted.wait(30.0)
+        clock_sub.unregister()
+        time.sleep(1.0)
         replay_png = args.out / "rviz_replay.png"
         print(f"{replay_png}: {grab(display, replay_png) / 1e3:.0f} kB")
         return 0

@@ -35,5 +35,7 @@ config_params:            # parameter namespaces snapshotted into the metadata's
   - teleop
   - scripted_operator
   - sim_cameras
+  - sim_cameras_static    #     the cameras as sim_cameras.launch runs them by default (split: one process each)
+  - sim_cameras_wrist
   - m5_bridge
   - aruco_tracker

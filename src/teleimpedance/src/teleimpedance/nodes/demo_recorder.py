@@ -78,7 +78,8 @@ DEFAULTS: dict[str, Any] = {
     "operator": "",
     "config": {},
     "config_params": [
-        "sim_robot", "teleop", "scripted_operator", "sim_cameras", "m5_bridge", "aruco_tracker",
+        "sim_robot", "teleop", "scripted_operator", "sim_cameras", "sim_cameras_static",
+        "sim_cameras_wrist", "m5_bridge", "aruco_tracker",
     ],
 }
 
