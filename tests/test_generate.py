@@ -160,3 +160,67 @@ def test_hdf5_generation_reads_back_like_an_export(tmp_path):
             assert g["obs"][key].shape[0] == g.attrs["num_samples"], key
         assert json.loads(g.attrs["metadata"])["seed"] == 2
         assert f["data"].attrs["total"] == g.attrs["num_samples"]
+
+
+def test_the_perturbation_has_the_asked_spread_and_correlation_time():
+    """The DART perturbation: stationary standard deviation action_noise per axis, lag
+    correlation exp(-dt / time constant), reproducible from the seed, none by default."""
+    from teleimpedance.action_space import ActionSpace
+    from teleimpedance.envs.expert import ScriptedExpert
+    from teleimpedance.envs.peg_in_hole import load_teleop_config
+
+    cfg = load_teleop_config()
+    bounds = ActionSpace.from_teleop_config(cfg)
+    dt, tau, std = 1 / 30, 0.5, 0.004
+
+    def samples(seed: int) -> np.ndarray:
+        expert = ScriptedExpert(cfg, bounds, seed, action_noise=std, noise_time_constant=tau)
+        return np.array([expert.perturbation(k * dt) for k in range(20_000)])
+
+    x = samples(7)
+    assert x.shape == (20_000, 3)
+    np.testing.assert_allclose(x.std(0), std, rtol=0.15)
+    lag = np.mean([np.corrcoef(x[:-1, i], x[1:, i])[0, 1] for i in range(3)])
+    assert abs(lag - np.exp(-dt / tau)) < 0.02
+    np.testing.assert_array_equal(samples(7)[:50], x[:50])
+    assert not np.array_equal(samples(8)[:50], x[:50])
+    assert ScriptedExpert(cfg, bounds, 7).label is None
+    with pytest.raises(ValueError):
+        ScriptedExpert(cfg, bounds, 7, action_noise=-0.001)
+
+
+def test_perturbed_demos_record_the_experts_labels_not_the_executed_actions(tmp_path):
+    """--action-noise: the sim executes the perturbed position, the dataset holds the expert's
+    own command (the label), and the metadata says so; the unperturbed demo of the same seed
+    is the expert's executed command (unchanged behaviour)."""
+    std = 0.005
+    executed: list[np.ndarray] = []
+
+    def observer(kind: str, _t_ns: int, env, _expert) -> None:
+        if kind == "command":
+            executed.append(env.last_command["pose"][:3].copy())
+
+    env = make_env({"time_limit": 4.0})
+    try:
+        noisy = expert_episode(env, 3, action_noise=std, observer=observer)
+        clean = expert_episode(env, 3)
+    finally:
+        env.close()
+    labels = noisy.arrays["actions/pose"][:, :3]
+    offset = np.asarray(executed) - labels
+    assert offset.shape == (120, 3)
+    # the executed positions are the labels plus the perturbation, of about the asked spread
+    assert 0.4 * std < float(offset.std()) < 2.0 * std
+    assert noisy.metadata["generator"]["action_noise"]["position_std"] == std
+    assert "action_noise" not in clean.metadata["generator"]
+    # the perturbation moved the hand: the states differ from the clean run's
+    assert np.abs(noisy.arrays["obs/ee_pos"] - clean.arrays["obs/ee_pos"]).max() > 1e-3
+    # through the command line, into the files
+    out = tmp_path / "dart"
+    argv = ["--demos", "1", "--seed", "3", "-o", str(out), "--time-limit", "1",
+            "--action-noise", str(std), "--no-progress"]  # fmt: skip
+    assert generate_main(argv) == 0
+    with np.load(out / "gen_000003.npz") as f:
+        meta = json.loads(str(f["__meta__"]))
+    assert meta["generator"]["action_noise"]["position_std"] == std
+    assert generate_main([*argv[:-3], "--action-noise", "-1", "--force", "--no-progress"]) == 2

@@ -8,6 +8,12 @@ scaling, stiffness from the FSRs, rate limits, safety). Both run once per enviro
 the command the teleop core produces *is* the action, held for one period; the hand pose
 reaches the teleop core ``delay_steps`` steps late (the tracker's latency), as in
 :func:`teleimpedance.operator.closed_loop.run_closed_loop`.
+
+Perturbed demonstrations (DART, Laskey et al. 2017): with ``action_noise`` > 0 the executed
+action's position is the expert's plus a temporally correlated Gaussian perturbation, while
+:attr:`ScriptedExpert.label` keeps the expert's own action. The expert closes its loop on what
+the perturbation did, so a dataset of labels over perturbed states shows a learner how the
+expert recovers from the kind of errors the learner itself will make.
 """
 
 from __future__ import annotations
@@ -49,6 +55,12 @@ class ScriptedExpert:
         seed: the expert's variations (the scene seed, as the recorder's demo).
         operator_overrides: :class:`OperatorConfig` fields to change.
         delay_steps: hand poses reach the teleop core this many steps late [1].
+        action_noise: standard deviation of the executed position's perturbation, per axis
+            [m] (0: the expert's action is executed as it is).
+        noise_time_constant: correlation time of the perturbation (an Ornstein-Uhlenbeck
+            process sampled at each step) [s]; white noise at 30 Hz would be filtered away by
+            the controller's target filter before it moved the hand.
+        noise_seed: seed of the perturbation (default: ``seed``).
     """
 
     def __init__(
@@ -58,9 +70,27 @@ class ScriptedExpert:
         seed: int,
         operator_overrides: Mapping[str, Any] | None = None,
         delay_steps: int = 1,
+        action_noise: float = 0.0,
+        noise_time_constant: float = 0.5,
+        noise_seed: int | None = None,
     ) -> None:
+        if not (action_noise >= 0.0 and noise_time_constant > 0.0):
+            raise ValueError(
+                f"need action_noise >= 0 and noise_time_constant > 0, got {action_noise}, "
+                f"{noise_time_constant}"
+            )
         self.link = OperatorLink(teleop_config, seed, operator_overrides, delay_steps)
         self.bounds = bounds
+        self.action_noise = float(action_noise)
+        self.noise_time_constant = float(noise_time_constant)
+        # a stream of its own: the perturbation must not change the operator's variations
+        self._noise_rng = np.random.default_rng(
+            [(seed if noise_seed is None else noise_seed) % 2**32, 1]
+        )
+        self._noise = np.zeros(3)
+        self._t_noise: float | None = None
+        #: the expert's own raw action of the last call when it was perturbed, else None
+        self.label: np.ndarray | None = None
         self._holding: bool | None = None
         self._closed = False
         self._last_quat: np.ndarray | None = None
@@ -104,8 +134,26 @@ class ScriptedExpert:
         raw[GRIPPER] = 1.0 if self._closed else 0.0
         return raw
 
+    def perturbation(self, t: float) -> np.ndarray:
+        """The position perturbation at time ``t`` [s] (stationary standard deviation
+        ``action_noise`` per axis, correlation time ``noise_time_constant``)."""
+        if self._t_noise is None:
+            self._noise = self._noise_rng.normal(0.0, self.action_noise, 3)
+        else:
+            a = float(np.exp(-max(0.0, t - self._t_noise) / self.noise_time_constant))
+            eps = self._noise_rng.normal(0.0, self.action_noise, 3)
+            self._noise = a * self._noise + np.sqrt(1.0 - a * a) * eps
+        self._t_noise = t
+        return self._noise.copy()
+
     def __call__(
         self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], t: float
     ) -> np.ndarray:
-        """The normalised action at time ``t`` [s]."""
-        return self.bounds.normalize(self.raw_action(obs, info, t))
+        """The normalised action executed at time ``t`` [s] (perturbed if ``action_noise``)."""
+        raw = self.raw_action(obs, info, t)
+        if self.action_noise == 0.0:
+            return self.bounds.normalize(raw)
+        self.label = raw
+        executed = raw.copy()
+        executed[POSITION] += self.perturbation(t)
+        return self.bounds.normalize(executed)

@@ -11,7 +11,13 @@ export's own writers, so a generated dataset and an exported one are the same fo
 Usage::
 
     teleimpedance-generate --demos 100 --jobs 2 --output data/gen [--format npz|hdf5|lerobot]
-        [--seed 0] [--rate 30] [--images]
+        [--seed 0] [--rate 30] [--images] [--action-noise 0.003 --noise-time-constant 0.5]
+
+``--action-noise`` makes perturbed demonstrations (DART): the executed position is the expert's
+plus a correlated Gaussian perturbation (:class:`~teleimpedance.envs.expert.ScriptedExpert`), the
+recorded ``actions/*`` are the expert's own commands (the labels), the observations what the
+perturbed execution led to; the metadata's ``generator.action_noise`` says so. Such a demo does
+not replay to the same trajectory (its executed actions are not stored).
 """
 
 from __future__ import annotations
@@ -45,6 +51,8 @@ def expert_episode(
     *,
     operator_overrides: Mapping[str, Any] | None = None,
     delay_steps: int = 1,
+    action_noise: float = 0.0,
+    noise_time_constant: float = 0.5,
     git: str = "unknown",
     observer: Callable[[str, int, Any, Any], None] | None = None,
 ) -> Demo:
@@ -56,6 +64,8 @@ def expert_episode(
         seed: scene and expert seed (the recorder's ``seed``).
         operator_overrides: :class:`OperatorConfig` fields to change.
         delay_steps: hand-pose latency of the teleop input [steps].
+        action_noise: perturbation of the executed position [m] (0: none; see the module).
+        noise_time_constant: its correlation time [s].
         git: the software revision for the metadata.
         observer: called as ``observer("state", t_ns, env, policy)`` before and
             ``observer("command", t_ns, env, policy)`` after each step (e.g. to log what the
@@ -64,9 +74,17 @@ def expert_episode(
     from teleimpedance.envs.expert import ScriptedExpert
 
     expert = ScriptedExpert(
-        env.teleop_config, env.bounds, seed, operator_overrides, delay_steps=delay_steps
-    )
-    return record_episode(env, seed, expert, git=git, observer=observer, operator="scripted_expert")
+        env.teleop_config, env.bounds, seed, operator_overrides, delay_steps=delay_steps,
+        action_noise=action_noise, noise_time_constant=noise_time_constant,
+    )  # fmt: skip
+    demo = record_episode(env, seed, expert, git=git, observer=observer, operator="scripted_expert")
+    if action_noise > 0.0:
+        demo.metadata["generator"]["action_noise"] = {
+            "position_std": action_noise,
+            "time_constant": noise_time_constant,
+            "actions": "expert labels; the executed positions were perturbed",
+        }
+    return demo
 
 
 def record_episode(
@@ -84,7 +102,9 @@ def record_episode(
     The episode ends when the environment terminates or truncates, or when ``policy.done``
     (if it has one) becomes true. ``policy.interface`` (an :class:`InterfaceRecord`, if it has
     one) fills the ``interface/*`` keys; without it they are left out, as the export leaves
-    out a topic that was not recorded.
+    out a topic that was not recorded. ``policy.label`` (a raw action, if it has one and it is
+    not None) is recorded as the step's command instead of the executed one: the expert's
+    label of a perturbed step.
     """
     obs, info = env.reset(seed=seed)
     rows: dict[str, list[Any]] = {k: [] for k in obs}
@@ -107,7 +127,9 @@ def record_episode(
         obs, _r, terminated, truncated, info = env.step(action)
         if observer is not None:
             observer("command", t_ns, env, policy)
-        for k, v in env.last_command.items():
+        label = getattr(policy, "label", None)
+        command = env.last_command if label is None else env.command_from_raw(label)
+        for k, v in command.items():
             cmd_rows.setdefault(k, []).append(v)
         if terminated or truncated or getattr(policy, "done", False):
             break
@@ -197,13 +219,16 @@ def make_env(env_kwargs: Mapping[str, Any]) -> Any:
     return PegInHoleEnv(**kwargs)
 
 
-def _init_worker(env_kwargs: Mapping[str, Any], git: str) -> None:
+def _init_worker(
+    env_kwargs: Mapping[str, Any], git: str, expert_kwargs: Mapping[str, Any]
+) -> None:
     _WORKER["env"] = make_env(env_kwargs)
     _WORKER["git"] = git
+    _WORKER["expert"] = dict(expert_kwargs)
 
 
 def _run_seed(seed: int) -> Demo:
-    return expert_episode(_WORKER["env"], seed, git=_WORKER["git"])
+    return expert_episode(_WORKER["env"], seed, git=_WORKER["git"], **_WORKER["expert"])
 
 
 def generate(
@@ -211,19 +236,22 @@ def generate(
     jobs: int = 1,
     env_kwargs: Mapping[str, Any] | None = None,
     git: str = "unknown",
+    expert_kwargs: Mapping[str, Any] | None = None,
 ) -> Iterator[Demo]:
-    """Demonstrations of ``seeds`` in order, made in ``jobs`` processes (1: this one)."""
+    """Demonstrations of ``seeds`` in order, made in ``jobs`` processes (1: this one);
+    ``expert_kwargs`` go to :func:`expert_episode` (``action_noise``, ...)."""
     env_kwargs = dict(env_kwargs or {})
+    expert_kwargs = dict(expert_kwargs or {})
     if jobs <= 1 or len(seeds) <= 1:
         env = make_env(env_kwargs)
         try:
             for seed in seeds:
-                yield expert_episode(env, seed, git=git)
+                yield expert_episode(env, seed, git=git, **expert_kwargs)
         finally:
             env.close()
         return
     ctx = multiprocessing.get_context("fork")
-    with ctx.Pool(min(jobs, len(seeds)), _init_worker, (env_kwargs, git)) as pool:
+    with ctx.Pool(min(jobs, len(seeds)), _init_worker, (env_kwargs, git, expert_kwargs)) as pool:
         yield from pool.imap(_run_seed, seeds)
 
 
@@ -247,6 +275,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--time-limit", type=float, default=DEFAULT_TIMEOUT_S, help="episode limit [s] (90)"
     )
+    p.add_argument(
+        "--action-noise", type=float, default=0.0,
+        help="perturbed demos (DART): std of the executed position's perturbation [m] (0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--noise-time-constant", type=float, default=0.5,
+        help="correlation time of that perturbation [s] (0.5)",
+    )  # fmt: skip
     p.add_argument("--images", action="store_true", help="render the two cameras (slow)")
     p.add_argument("--image-downscale", type=int, default=2, help="every n-th pixel (2: 160x120)")
     p.add_argument("--valid-fraction", type=float, default=0.1, help="HDF5 mask/valid share")
@@ -259,9 +295,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         or args.jobs < 1
         or args.seed < 0
         or not (args.rate > 0 and args.time_limit > 0)
+        or not (args.action_noise >= 0 and args.noise_time_constant > 0)
     ):
         print(
-            "error: --demos and --jobs must be >= 1, --seed >= 0, --rate and --time-limit > 0",
+            "error: --demos and --jobs must be >= 1, --seed >= 0, --rate, --time-limit and "
+            "--noise-time-constant > 0, --action-noise >= 0",
             file=sys.stderr,
         )
         return 2
@@ -296,7 +334,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def counted() -> Iterator[Demo]:
         nonlocal successes
-        for demo in generate(seeds, args.jobs, env_kwargs, _git_revision()):
+        expert_kwargs = {
+            "action_noise": args.action_noise,
+            "noise_time_constant": args.noise_time_constant,
+        }
+        for demo in generate(seeds, args.jobs, env_kwargs, _git_revision(), expert_kwargs):
             successes += bool(demo.arrays["success"])
             bar.update(1)
             bar.set_postfix(success=f"{successes}/{bar.n}")
@@ -309,6 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "image_downscale": args.image_downscale if args.images else None,
         "generator": GENERATOR,
         "seeds": [seeds[0], seeds[-1]],
+        "action_noise": args.action_noise,
         "date": datetime.date.today().isoformat(),
     }
     try:
