@@ -51,8 +51,20 @@ from teleimpedance.action_space import (
 )
 
 POS_SCALE = 0.02  # [m] the relative position target is (desired - current) / POS_SCALE
+YAW_SCALE = 0.1  # [rad] the relative yaw target is (desired yaw - hand yaw) / YAW_SCALE
+VEL_SCALE = 0.1  # [m/s] the hand velocity input is its finite difference / VEL_SCALE
+PEG_HALF_LENGTH = 0.075  # [m] peg centre to its lower face (config/sim_robot.yaml: 0.15 m peg)
 HAND_REF = np.array([1.0, 0.0, 0.0, 0.0])  # hand pointing down: x y z w
 OBJECT_REF = np.array([0.0, 0.0, 0.0, 1.0])  # upright object
+DEFAULT_MAX_SPEED = 0.5  # [m/s] config/teleop.yaml max_speed, if a dataset does not say
+
+# The network's output: relative position, relative yaw, the six normalised stiffnesses and the
+# gripper (the environment's 14-value action is rebuilt from these by the policy).
+OUT_POSITION = slice(0, 3)
+OUT_YAW = 3
+OUT_STIFFNESS = slice(4, 10)
+OUT_GRIPPER = 10
+OUT_DIM = 11
 
 
 def hemisphere(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -61,39 +73,127 @@ def hemisphere(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.where((q @ ref)[..., None] < 0.0, -q, q)
 
 
-def features(obs: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The policy's input (..., 36) from the environment's / dataset's low-dim observations."""
-    ee = np.asarray(obs["ee_pos"], dtype=np.float64)
-    peg = np.asarray(obs["peg_pose"], dtype=np.float64)
-    hole = np.asarray(obs["hole_pose"], dtype=np.float64)
-    return np.concatenate(
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Yaw (..., ) of quaternions x y z w: the angle of the body x axis in the base xy plane
+    (the expert's ``hand_yaw``; for an upright object the angle of its faces)."""
+    x, y, z, w = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
+    return np.arctan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
+
+
+def wrap(angle: np.ndarray, period: float = 2.0 * np.pi) -> np.ndarray:
+    """Angles wrapped into [-period / 2, period / 2)."""
+    return (np.asarray(angle) + period / 2.0) % period - period / 2.0
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a * b of quaternions x y z w (broadcasting)."""
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack(
         [
-            ee,
-            hemisphere(obs["ee_quat"], HAND_REF),
-            np.asarray(obs["gripper"], dtype=np.float64),
-            peg[..., :3] - ee,
-            hemisphere(peg[..., 3:], OBJECT_REF),
-            hole[..., :3] - ee,
-            peg[..., :3] - hole[..., :3],
-            hemisphere(hole[..., 3:], OBJECT_REF),
-            np.asarray(obs["wrench"], dtype=np.float64)[..., :3] / 10.0,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
         ],
         axis=-1,
     )
 
 
-def targets(normalized: np.ndarray, ee_pos: np.ndarray, bounds: ActionSpace) -> np.ndarray:
-    """Network targets (N, 14) from normalised actions: relative position, quaternion (hand
-    hemisphere), normalised stiffness and gripper."""
+def yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    """Rotations about the base z axis by ``yaw`` (...,) as quaternions (..., 4)."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    zero = np.zeros_like(yaw)
+    return np.stack([zero, zero, np.sin(yaw / 2.0), np.cos(yaw / 2.0)], axis=-1)
+
+
+def peg_bottom(peg_pose: np.ndarray) -> np.ndarray:
+    """Centre of the peg's lower face (..., 3) from its pose (..., 7): what goes into the hole."""
+    q = np.asarray(peg_pose, dtype=np.float64)[..., 3:]
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    axis = np.stack([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)], -1)
+    axis = np.where(axis[..., 2:3] < 0.0, -axis, axis)
+    return np.asarray(peg_pose)[..., :3] - PEG_HALF_LENGTH * axis
+
+
+def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarray:
+    """The policy's input (..., 29) from the low-dim observations and the hand's velocity [m/s].
+
+    Positions are relative to the objects that matter (the hand to the peg and to the hole,
+    the peg's lower face to the hole): the scene is placed anew every episode, and the absolute
+    x y of the hand only lets a network memorise where the training scenes were. The hand's
+    height stays (the table does not move). Yaws are the differences the expert acts on,
+    wrapped by the square's 90 deg symmetry.
+    """
+    ee = np.asarray(obs["ee_pos"], dtype=np.float64)
+    peg = np.asarray(obs["peg_pose"], dtype=np.float64)
+    hole = np.asarray(obs["hole_pose"], dtype=np.float64)
+    hand_yaw = yaw_of(obs["ee_quat"])
+    peg_yaw, hole_yaw = yaw_of(peg[..., 3:]), yaw_of(hole[..., 3:])
+    quarter = np.pi / 2.0
+    return np.concatenate(
+        [
+            ee[..., 2:3],
+            hemisphere(obs["ee_quat"], HAND_REF),
+            np.asarray(obs["gripper"], dtype=np.float64),
+            peg[..., :3] - ee,
+            hemisphere(peg[..., 3:], OBJECT_REF),
+            hole[..., :3] - ee,
+            peg_bottom(peg) - hole[..., :3],
+            np.stack(
+                [
+                    wrap(peg_yaw - hand_yaw, quarter),
+                    wrap(hole_yaw - hand_yaw, quarter),
+                    wrap(hole_yaw - peg_yaw, quarter),
+                ],
+                axis=-1,
+            ) / YAW_SCALE,
+            np.asarray(obs["wrench"], dtype=np.float64)[..., :3] / 10.0,
+            np.asarray(ee_velocity, dtype=np.float64) / VEL_SCALE,
+        ],
+        axis=-1,
+    )  # fmt: skip
+
+
+def targets(
+    normalized: np.ndarray, ee_pos: np.ndarray, ee_quat: np.ndarray, bounds: ActionSpace
+) -> np.ndarray:
+    """Network targets (N, OUT_DIM) from normalised actions: the desired position relative to
+    the hand, the desired yaw relative to the hand's, the normalised stiffness and gripper."""
     raw = bounds.denormalize(normalized)
-    out = np.array(normalized, dtype=np.float64, copy=True)
-    out[:, POSITION] = (raw[:, POSITION] - ee_pos) / POS_SCALE
-    out[:, QUATERNION] = hemisphere(raw[:, QUATERNION], HAND_REF)
+    out = np.empty((len(raw), OUT_DIM))
+    out[:, OUT_POSITION] = (raw[:, POSITION] - ee_pos) / POS_SCALE
+    out[:, OUT_YAW] = wrap(yaw_of(raw[:, QUATERNION]) - yaw_of(ee_quat)) / YAW_SCALE
+    out[:, OUT_STIFFNESS] = normalized[:, STIFFNESS]
+    out[:, OUT_GRIPPER] = normalized[:, GRIPPER]
     return out
 
 
+def command_tilt(raw: np.ndarray) -> np.ndarray:
+    """The commanded orientation without its yaw, averaged (quaternion x y z w): the expert
+    commands ``Rz(yaw) * tilt`` with one tilt (the hand's at the clutch), so a policy that
+    predicts the yaw rebuilds the whole quaternion with it."""
+    q = hemisphere(raw[:, QUATERNION], HAND_REF)
+    tilt = hemisphere(quat_multiply(yaw_quat(-yaw_of(q)), q), HAND_REF).mean(0)
+    return tilt / np.linalg.norm(tilt)
+
+
+def finite_velocity(ee_pos: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """The hand's velocity (N, 3) [m/s] as the policy sees it: the difference to the previous
+    sample over the sample period (zero at the first)."""
+    v = np.zeros_like(ee_pos)
+    dt = np.diff(time_s)
+    v[1:] = np.diff(ee_pos, axis=0) / np.maximum(dt, 1e-9)[:, None]
+    return v
+
+
 class NumpyPolicy:
-    """The trained MLP, run with numpy: ``policy(obs, info, t) -> normalised action``."""
+    """The trained MLP, run with numpy: ``policy(obs, info, t) -> normalised action``.
+
+    Stateful within an episode (reset when ``t`` does not increase): the previous hand position
+    (the velocity input) and the previous desired position, from which the new one may move
+    at most the teleop's ``max_speed`` per period, as the teleop core bounds a human's command.
+    """
 
     def __init__(self, path: str | Path) -> None:
         with np.load(path, allow_pickle=False) as f:
@@ -103,63 +203,108 @@ class NumpyPolicy:
         self.y_mean, self.y_std = data["y_mean"], data["y_std"]
         self.bounds = ActionSpace(data["bounds_low"], data["bounds_high"])
         self.fixed_stiffness = bool(data["fixed_stiffness"])
+        self.tilt = data["tilt"]
+        self.max_speed = float(data["max_speed"])
+        self.reset()
 
-    def __call__(
-        self, obs: Mapping[str, np.ndarray], info: Any = None, t: float = 0.0
-    ) -> np.ndarray:
-        h = (features(obs) - self.x_mean) / self.x_std
+    def reset(self) -> None:
+        """Forget the episode's history."""
+        self._t: float | None = None
+        self._ee: np.ndarray | None = None
+        self._desired: np.ndarray | None = None
+
+    def network(self, x: np.ndarray) -> np.ndarray:
+        """The network's de-standardised output for inputs ``x`` (..., features)."""
+        h = (x - self.x_mean) / self.x_std
         for i, (w, b) in enumerate(self.layers):
             h = h @ w.T + b
             if i < len(self.layers) - 1:
                 h = np.maximum(h, 0.0)
-        y = h * self.y_std + self.y_mean
-        raw_pos = np.asarray(obs["ee_pos"]) + y[POSITION] * POS_SCALE
-        action = y.copy()
-        lo, hi = self.bounds.low[POSITION], self.bounds.high[POSITION]
-        action[POSITION] = 2.0 * (raw_pos - lo) / (hi - lo) - 1.0
-        q = y[QUATERNION]
-        action[QUATERNION] = q / max(float(np.linalg.norm(q)), 1e-6)
-        if self.fixed_stiffness:
-            action[STIFFNESS] = 1.0  # the top of the range: constant high stiffness
-        action[GRIPPER] = 1.0 if y[GRIPPER] > 0.0 else -1.0
+        return h * self.y_std + self.y_mean
+
+    def __call__(
+        self, obs: Mapping[str, np.ndarray], info: Any = None, t: float = 0.0
+    ) -> np.ndarray:
+        ee = np.asarray(obs["ee_pos"], dtype=np.float64)
+        if self._t is None or t <= self._t:
+            self.reset()
+            velocity, dt = np.zeros(3), 0.0
+        else:
+            dt = t - self._t
+            velocity = (ee - self._ee) / dt
+        y = self.network(features(obs, velocity))
+        desired = ee + y[OUT_POSITION] * POS_SCALE
+        if self._desired is not None:
+            step = desired - self._desired
+            limit = self.max_speed * dt
+            norm = float(np.linalg.norm(step))
+            if norm > limit:
+                desired = self._desired + step * (limit / norm)
+        self._t, self._ee, self._desired = t, ee.copy(), desired
+        yaw = float(yaw_of(obs["ee_quat"])) + y[OUT_YAW] * YAW_SCALE
+        raw = np.empty(ACTION_DIM)
+        raw[POSITION] = desired
+        raw[QUATERNION] = quat_multiply(yaw_quat(yaw), self.tilt)
+        raw[STIFFNESS] = 0.0
+        raw[GRIPPER] = 0.0
+        action = self.bounds.normalize(raw)
+        # the top of the range: constant high stiffness
+        action[STIFFNESS] = 1.0 if self.fixed_stiffness else y[OUT_STIFFNESS]
+        action[GRIPPER] = 1.0 if y[OUT_GRIPPER] > 0.0 else -1.0
         return np.clip(action, -1.0, 1.0)
 
 
 # ------------------------------------------------------------------ data
 def load_npz_dataset(
     directory: Path, include_failed: bool = False
-) -> tuple[list[dict[str, np.ndarray]], ActionSpace]:
-    """The (successful) demonstrations of an npz dataset and the action bounds they were made with."""
+) -> tuple[list[dict[str, np.ndarray]], ActionSpace, float]:
+    """The (successful) demonstrations of an npz dataset, the action bounds they were made with
+    and the teleop's speed limit of the desired position [m/s]."""
     index_file = directory / "index.json"
     if index_file.exists():
         files = [e["file"] for e in json.loads(index_file.read_text())["demos"]]
     else:  # a generation still running (or cut short): the demos written so far
         files = sorted(p.name for p in directory.glob("*.npz"))
-    demos, bounds = [], None
+    demos, bounds, max_speed = [], None, DEFAULT_MAX_SPEED
     for file in files:
         with np.load(directory / file, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files if not k.startswith("obs/images")}
         meta = json.loads(str(arrays.pop("__meta__")))
         if not (include_failed or bool(arrays["success"])):
             continue
+        arrays["seed"] = np.array(int(meta.get("seed", -1)))  # checked against the evaluation's
         stored = meta.get("config", {}).get("action_bounds")
         if stored is not None and bounds is None:
             bounds = ActionSpace.from_bounds(stored)
+            max_speed = float(meta["config"].get("teleop", {}).get("max_speed", max_speed))
         demos.append(arrays)
-    return demos, bounds or ActionSpace.default()
+    return demos, bounds or ActionSpace.default(), max_speed
 
 
 def training_arrays(
     demos: Sequence[Mapping[str, np.ndarray]], bounds: ActionSpace
-) -> tuple[np.ndarray, np.ndarray]:
-    """(inputs, targets) of every sample of every demonstration."""
-    xs, ys = [], []
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(inputs, targets, the commanded tilt) of the samples the policy has to act on.
+
+    Left out: the samples before the expert switches teleop on (the hand held still for a
+    start delay, then the same state starts moving: a contradiction a reactive policy can
+    only average) and those from the first successful one on (the evaluation ends there; the
+    release and withdrawal are not its task).
+    """
+    xs, ys, raws = [], [], []
     for a in demos:
         obs = {k.removeprefix("obs/"): v for k, v in a.items() if k.startswith("obs/")}
         raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
-        xs.append(features(obs))
-        ys.append(targets(bounds.normalize(raw), a["obs/ee_pos"], bounds))
-    return np.concatenate(xs), np.concatenate(ys)
+        velocity = finite_velocity(a["obs/ee_pos"], a["time"] / 1e9)
+        keep = np.cumsum(a["task/success"]) == 0
+        if "interface/teleop_enabled" in a:
+            keep &= a["interface/teleop_enabled"].astype(bool)
+        x = features(obs, velocity)
+        y = targets(bounds.normalize(raw), a["obs/ee_pos"], a["obs/ee_quat"], bounds)
+        xs.append(x[keep])
+        ys.append(y[keep])
+        raws.append(raw[keep])
+    return np.concatenate(xs), np.concatenate(ys), command_tilt(np.concatenate(raws))
 
 
 # ------------------------------------------------------------------ training (torch)
@@ -169,6 +314,8 @@ def train(
     bounds: ActionSpace,
     out: Path,
     *,
+    tilt: np.ndarray,
+    max_speed: float,
     fixed_stiffness: bool,
     steps: int,
     hidden: int = 256,
@@ -190,13 +337,13 @@ def train(
     # it moves by a hair at evaluation time.
     x_mean, x_std = x.mean(0), np.maximum(x.std(0), 1e-2)
     y_mean, y_std = y.mean(0), np.maximum(y.std(0), 1e-2)
-    weight = np.ones(ACTION_DIM)
+    weight = np.ones(OUT_DIM)
     if fixed_stiffness:
-        weight[STIFFNESS] = 0.0  # not learned: the action's stiffness is a constant
+        weight[OUT_STIFFNESS] = 0.0  # not learned: the action's stiffness is a constant
     xt = torch.as_tensor((x - x_mean) / x_std, dtype=torch.float32)
     yt = torch.as_tensor((y - y_mean) / y_std, dtype=torch.float32)
     wt = torch.as_tensor(weight, dtype=torch.float32)
-    dims = [x.shape[1]] + [hidden] * depth + [ACTION_DIM]
+    dims = [x.shape[1]] + [hidden] * depth + [OUT_DIM]
     mods: list[torch.nn.Module] = []
     for i in range(len(dims) - 1):
         mods.append(torch.nn.Linear(dims[i], dims[i + 1]))
@@ -231,6 +378,7 @@ def train(
         x_mean=x_mean, x_std=x_std, y_mean=y_mean, y_std=y_std,
         bounds_low=bounds.low, bounds_high=bounds.high,
         fixed_stiffness=np.array(fixed_stiffness),
+        tilt=tilt, max_speed=np.array(max_speed),
         **params,
     )  # fmt: skip
     return {"loss": loss_value, "train_s": elapsed, "samples": float(len(x))}
@@ -329,7 +477,10 @@ def summarise(results: Sequence[Mapping[str, Any]]) -> dict[str, float]:
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--demos", type=int, default=100, help="training demonstrations (seeds 0..)")
-    p.add_argument("--dataset", type=Path, default=None, help="use this npz dataset instead")
+    p.add_argument(
+        "--dataset", type=Path, nargs="+", default=None,
+        help="use these npz datasets instead (e.g. unperturbed and perturbed demos)",
+    )  # fmt: skip
     p.add_argument("--eval", type=int, default=50, help="evaluation episodes per policy")
     p.add_argument("--eval-seed", type=int, default=100_000, help="first evaluation seed")
     p.add_argument("--steps", type=int, default=15_000, help="training steps")
@@ -362,28 +513,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     report: dict[str, Any] = {"load_average_start": os.getloadavg()[0]}
-    dataset = args.dataset
-    if dataset is None:
+    datasets = args.dataset
+    if datasets is None:
         from teleimpedance.envs.generate import main as generate_main
 
         dataset = args.out / "demos"
+        datasets = [dataset]
         t0 = time.perf_counter()
         gen_argv = ["--demos", str(args.demos), "--jobs", str(args.jobs), "-o", str(dataset),
                     "--force", "--no-progress", "--time-limit", str(args.demo_time_limit)]  # fmt: skip
         if generate_main(gen_argv) != 0:
             return 1
         report["generate_s"] = time.perf_counter() - t0
-    demos, bounds = load_npz_dataset(dataset, args.include_failed)
-    if not demos:
-        print(f"error: no successful demonstrations in {dataset}", file=sys.stderr)
+    demos, bounds, max_speed = [], None, DEFAULT_MAX_SPEED
+    for directory in datasets:
+        more, more_bounds, more_speed = load_npz_dataset(directory, args.include_failed)
+        if bounds is not None and not (
+            np.array_equal(more_bounds.low, bounds.low)
+            and np.array_equal(more_bounds.high, bounds.high)
+        ):
+            print(f"error: {directory} has other action bounds", file=sys.stderr)
+            return 2
+        demos += more
+        bounds, max_speed = more_bounds, more_speed
+    if not demos or bounds is None:
+        print(f"error: no successful demonstrations in {datasets}", file=sys.stderr)
         return 1
-    x, y = training_arrays(demos, bounds)
+    if {int(a["seed"]) for a in demos} & set(eval_seeds):
+        print("error: the dataset holds demonstrations of evaluation seeds", file=sys.stderr)
+        return 2
+    x, y, tilt = training_arrays(demos, bounds)
     report["train_demos"] = len(demos)
     t_learn = time.perf_counter()
     for variant in variants:
         policy = args.out / f"policy_{variant}.npz"
         stats = train(
-            x, y, bounds, policy, fixed_stiffness=variant == "fixed", steps=args.steps,
+            x, y, bounds, policy, tilt=tilt, max_speed=max_speed,
+            fixed_stiffness=variant == "fixed", steps=args.steps,
             hidden=args.hidden, depth=args.depth, batch=args.batch,
         )  # fmt: skip
         t0 = time.perf_counter()

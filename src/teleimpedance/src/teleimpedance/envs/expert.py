@@ -37,6 +37,10 @@ from teleimpedance.operator.script import Observation, TaskInfo
 from teleimpedance.teleop import Pose, TeleopConfig
 
 
+#: the perturbation's factor per impedance phase (:class:`ScriptedExpert`'s default)
+DEFAULT_NOISE_PHASE_SCALE: dict[str, float] = {"align": 0.3, "insert": 0.3}
+
+
 @dataclass(frozen=True)
 class InterfaceRecord:
     """What the handle reported at one step (the dataset's ``interface/*``)."""
@@ -61,6 +65,9 @@ class ScriptedExpert:
             process sampled at each step) [s]; white noise at 30 Hz would be filtered away by
             the controller's target filter before it moved the hand.
         noise_seed: seed of the perturbation (default: ``seed``).
+        noise_phase_scale: factor of the perturbation per impedance phase (others: 1); by
+            default smaller while aligning and inserting, where the hole's 3 mm clearance
+            would turn a free-space-sized perturbation into a jam instead of a lesson.
     """
 
     def __init__(
@@ -73,6 +80,7 @@ class ScriptedExpert:
         action_noise: float = 0.0,
         noise_time_constant: float = 0.5,
         noise_seed: int | None = None,
+        noise_phase_scale: Mapping[str, float] | None = None,
     ) -> None:
         if not (action_noise >= 0.0 and noise_time_constant > 0.0):
             raise ValueError(
@@ -87,6 +95,10 @@ class ScriptedExpert:
         self._noise_rng = np.random.default_rng(
             [(seed if noise_seed is None else noise_seed) % 2**32, 1]
         )
+        self.noise_phase_scale = dict(
+            DEFAULT_NOISE_PHASE_SCALE if noise_phase_scale is None else noise_phase_scale
+        )
+        self._phase = "wait"
         self._noise = np.zeros(3)
         self._t_noise: float | None = None
         #: the expert's own raw action of the last call when it was perturbed, else None
@@ -115,6 +127,7 @@ class ScriptedExpert:
             bool(info["success"]),
         )
         act = self.link.operate(Observation(t, ee, peg, hole, task, self._holding))
+        self._phase = act.phase
         self.interface = InterfaceRecord(
             (act.fsr_translational, act.fsr_rotational), act.scaling, act.teleop_enabled
         )
@@ -155,5 +168,5 @@ class ScriptedExpert:
             return self.bounds.normalize(raw)
         self.label = raw
         executed = raw.copy()
-        executed[POSITION] += self.perturbation(t)
+        executed[POSITION] += self.perturbation(t) * self.noise_phase_scale.get(self._phase, 1.0)
         return self.bounds.normalize(executed)

@@ -82,6 +82,7 @@ def expert_episode(
         demo.metadata["generator"]["action_noise"] = {
             "position_std": action_noise,
             "time_constant": noise_time_constant,
+            "phase_scale": expert.noise_phase_scale,
             "actions": "expert labels; the executed positions were perturbed",
         }
     return demo
