@@ -43,8 +43,90 @@ def test_smoke_training_saves_a_policy_the_evaluator_runs(tmp_path):
     assert report["train_demos"] == 2 and report["variable"]["episodes"] == 1
     with np.load(out / "policy_variable.npz") as f:
         assert int(f["num_layers"]) == 4 and f["w0"].shape[1] == f["x_mean"].shape[0]
+        assert f["w3"].shape[0] == f["y_mean"].shape[0] == 11  # pos, yaw, 6 stiffness, gripper
+        assert float(f["max_speed"]) == 0.5 and f["tilt"].shape == (4,)  # config/teleop.yaml
     # the evaluation episode is a dataset like any other (index.json + one npz)
     index = json.loads((out / "eval_variable" / "index.json").read_text())
     assert [d["name"] for d in index["demos"]] == ["eval_100000"]
     with np.load(out / "eval_variable" / "eval_100000.npz") as f:
         assert f["actions/pose"].shape == (60, 7) and f["obs/ee_pos"].shape == (60, 3)
+
+
+def bench_module():
+    spec = importlib.util.spec_from_file_location("learn_policy", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_relative_yaw_target_rebuilds_the_commanded_quaternion():
+    """The network predicts the commanded yaw relative to the hand's; with the commanded tilt
+    the policy rebuilds the expert's quaternion exactly."""
+    from scipy.spatial.transform import Rotation
+
+    from teleimpedance.action_space import ActionSpace
+
+    lp = bench_module()
+    rng = np.random.default_rng(0)
+    down = Rotation.from_euler("x", np.pi)  # the hand pointing down
+    hand = Rotation.from_euler("z", rng.uniform(-0.4, 0.4, 50)) * down
+    cmd = Rotation.from_euler("z", rng.uniform(-0.4, 0.4, 50)) * down
+    x_axis = cmd.apply([1.0, 0.0, 0.0])
+    np.testing.assert_allclose(lp.yaw_of(cmd.as_quat()), np.arctan2(x_axis[:, 1], x_axis[:, 0]))
+    bounds = ActionSpace.default()
+    raw = np.zeros((50, 14))
+    raw[:, 0:3] = [0.5, 0.0, 0.3]
+    raw[:, 3:7] = cmd.as_quat()
+    raw[:, 7:13] = bounds.low[7:13]
+    y = lp.targets(bounds.normalize(raw), np.full((50, 3), [0.49, 0.01, 0.31]), hand.as_quat(),
+                   bounds)  # fmt: skip
+    np.testing.assert_allclose(y[:, lp.OUT_POSITION] * lp.POS_SCALE, [[0.01, -0.01, -0.01]] * 50,
+                               atol=1e-12)  # fmt: skip
+    tilt = lp.command_tilt(raw)
+    yaw = lp.yaw_of(hand.as_quat()) + y[:, lp.OUT_YAW] * lp.YAW_SCALE
+    rebuilt = Rotation.from_quat(lp.quat_multiply(lp.yaw_quat(yaw), tilt))
+    assert np.degrees((rebuilt * cmd.inv()).magnitude()).max() < 1e-6
+
+
+def test_policy_bounds_the_desired_position_by_the_teleop_speed(tmp_path):
+    """A network asking for a jump: the desired position moves at most max_speed per period,
+    from the hand at the first step; a new episode (t back at 0) starts over."""
+    from teleimpedance.action_space import ActionSpace
+
+    lp = bench_module()
+    bounds = ActionSpace.default()
+    n_in = lp.features(_obs(np.zeros(3)), np.zeros(3)).shape[-1]
+    bias = np.zeros(lp.OUT_DIM)
+    bias[lp.OUT_POSITION] = [5.0, 0.0, 0.0]  # 10 cm ahead in x, always
+    path = tmp_path / "policy.npz"
+    np.savez(path, num_layers=np.array(1), w0=np.zeros((lp.OUT_DIM, n_in)), b0=bias,
+             x_mean=np.zeros(n_in), x_std=np.ones(n_in), y_mean=np.zeros(lp.OUT_DIM),
+             y_std=np.ones(lp.OUT_DIM), bounds_low=bounds.low, bounds_high=bounds.high,
+             fixed_stiffness=np.array(True), tilt=np.array([1.0, 0.0, 0.0, 0.0]),
+             max_speed=np.array(0.5))  # fmt: skip
+    policy = lp.NumpyPolicy(path)
+    hand = np.array([0.5, 0.0, 0.4])
+
+    back = hand - [0.1, 0.0, 0.0]
+
+    def desired(at: np.ndarray, t: float) -> np.ndarray:
+        return bounds.denormalize(policy(_obs(at), None, t))[:3]
+
+    np.testing.assert_allclose(desired(hand, 0.0), hand + [0.1, 0.0, 0.0])  # no history yet
+    # the hand 10 cm back: the network asks for a 10 cm step back, 0.5 m/s x 0.1 s = 5 cm
+    np.testing.assert_allclose(desired(back, 0.1), hand + [0.05, 0.0, 0.0])
+    np.testing.assert_allclose(desired(hand, 0.2), hand + [0.1, 0.0, 0.0])  # 5 cm: allowed
+    np.testing.assert_allclose(desired(back, 0.0), back + [0.1, 0.0, 0.0])  # a new episode
+    action = policy(_obs(hand), None, 0.0)
+    assert np.all(action[7:13] == 1.0)  # fixed stiffness: the top of the range
+
+
+def _obs(ee_pos: np.ndarray) -> dict[str, np.ndarray]:
+    return {
+        "ee_pos": np.asarray(ee_pos, dtype=float),
+        "ee_quat": np.array([1.0, 0.0, 0.0, 0.0]),
+        "gripper": np.array([0.04, 0.04]),
+        "wrench": np.zeros(6),
+        "peg_pose": np.array([0.5, -0.2, 0.075, 0.0, 0.0, 0.0, 1.0]),
+        "hole_pose": np.array([0.5, 0.2, 0.0, 0.0, 0.0, 0.0, 1.0]),
+    }
