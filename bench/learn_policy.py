@@ -50,8 +50,7 @@ from teleimpedance.action_space import (
     raw_actions,
 )
 
-POS_SCALE = 0.1  # [m] the position target is (desired - anchor) / POS_SCALE
-HELD_WIDTH = 0.07  # [m] fingers closer than this hold the peg (open 0.08, on the peg 0.05)
+POS_SCALE = 0.02  # [m] the relative position target is (desired - current) / POS_SCALE
 YAW_SCALE = 0.1  # [rad] the relative yaw target is (desired yaw - hand yaw) / YAW_SCALE
 VEL_SCALE = 0.1  # [m/s] the hand velocity input is its finite difference / VEL_SCALE
 PEG_HALF_LENGTH = 0.075  # [m] peg centre to its lower face (config/sim_robot.yaml: 0.15 m peg)
@@ -117,23 +116,8 @@ def peg_bottom(peg_pose: np.ndarray) -> np.ndarray:
     return np.asarray(peg_pose)[..., :3] - PEG_HALF_LENGTH * axis
 
 
-def held(obs: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Whether the fingers are closed on something (...,): the peg is in the hand, the task
-    is now about the hole."""
-    return np.asarray(obs["gripper"], dtype=np.float64).sum(-1) < HELD_WIDTH
-
-
-def anchor(obs: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The position the desired position is expressed relative to (..., 3): the peg's centre
-    until it is held, then the hole's. The expert's goals are fixed to these objects, so a
-    target relative to them stays put when the hand lags (where a target relative to the hand
-    moves with it, and a policy that stalls short of its goal asks to stay there)."""
-    grasped = held(obs)[..., None]
-    return np.where(grasped, obs["hole_pose"][..., :3], obs["peg_pose"][..., :3])
-
-
 def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarray:
-    """The policy's input (..., 30) from the low-dim observations and the hand's velocity [m/s].
+    """The policy's input (..., 29) from the low-dim observations and the hand's velocity [m/s].
 
     Positions are relative to the objects that matter (the hand to the peg and to the hole,
     the peg's lower face to the hole): the scene is placed anew every episode, and the absolute
@@ -150,7 +134,6 @@ def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarr
     return np.concatenate(
         [
             ee[..., 2:3],
-            held(obs)[..., None].astype(np.float64),
             hemisphere(obs["ee_quat"], HAND_REF),
             np.asarray(obs["gripper"], dtype=np.float64),
             peg[..., :3] - ee,
@@ -173,14 +156,13 @@ def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarr
 
 
 def targets(
-    normalized: np.ndarray, anchor_pos: np.ndarray, ee_quat: np.ndarray, bounds: ActionSpace
+    normalized: np.ndarray, ee_pos: np.ndarray, ee_quat: np.ndarray, bounds: ActionSpace
 ) -> np.ndarray:
     """Network targets (N, OUT_DIM) from normalised actions: the desired position relative to
-    the anchor (:func:`anchor`), the desired yaw relative to the hand's, the normalised
-    stiffness and gripper."""
+    the hand, the desired yaw relative to the hand's, the normalised stiffness and gripper."""
     raw = bounds.denormalize(normalized)
     out = np.empty((len(raw), OUT_DIM))
-    out[:, OUT_POSITION] = (raw[:, POSITION] - anchor_pos) / POS_SCALE
+    out[:, OUT_POSITION] = (raw[:, POSITION] - ee_pos) / POS_SCALE
     out[:, OUT_YAW] = wrap(yaw_of(raw[:, QUATERNION]) - yaw_of(ee_quat)) / YAW_SCALE
     out[:, OUT_STIFFNESS] = normalized[:, STIFFNESS]
     out[:, OUT_GRIPPER] = normalized[:, GRIPPER]
@@ -251,7 +233,7 @@ class NumpyPolicy:
             dt = t - self._t
             velocity = (ee - self._ee) / dt
         y = self.network(features(obs, velocity))
-        desired = anchor(obs) + y[OUT_POSITION] * POS_SCALE
+        desired = ee + y[OUT_POSITION] * POS_SCALE
         if self._desired is not None:
             step = desired - self._desired
             limit = self.max_speed * dt
@@ -318,7 +300,7 @@ def training_arrays(
         if "interface/teleop_enabled" in a:
             keep &= a["interface/teleop_enabled"].astype(bool)
         x = features(obs, velocity)
-        y = targets(bounds.normalize(raw), anchor(obs), a["obs/ee_quat"], bounds)
+        y = targets(bounds.normalize(raw), a["obs/ee_pos"], a["obs/ee_quat"], bounds)
         xs.append(x[keep])
         ys.append(y[keep])
         raws.append(raw[keep])

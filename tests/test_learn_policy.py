@@ -88,17 +88,16 @@ def test_relative_yaw_target_rebuilds_the_commanded_quaternion():
     assert np.degrees((rebuilt * cmd.inv()).magnitude()).max() < 1e-6
 
 
-def test_policy_anchors_its_target_and_bounds_it_by_the_teleop_speed(tmp_path):
-    """The desired position is relative to the peg (fingers open) or the hole (fingers closed
-    on the peg); it moves at most max_speed per period; a new episode (t back at 0) starts
-    over; the fixed-stiffness policy commands the top of the range."""
+def test_policy_bounds_the_desired_position_by_the_teleop_speed(tmp_path):
+    """A network asking for a jump: the desired position moves at most max_speed per period,
+    from the hand at the first step; a new episode (t back at 0) starts over."""
     from teleimpedance.action_space import ActionSpace
 
     lp = bench_module()
     bounds = ActionSpace.default()
     n_in = lp.features(_obs(np.zeros(3)), np.zeros(3)).shape[-1]
     bias = np.zeros(lp.OUT_DIM)
-    bias[lp.OUT_POSITION] = [0.0, 0.0, 1.0]  # POS_SCALE (10 cm) above the anchor, always
+    bias[lp.OUT_POSITION] = [5.0, 0.0, 0.0]  # 10 cm ahead in x, always
     path = tmp_path / "policy.npz"
     np.savez(path, num_layers=np.array(1), w0=np.zeros((lp.OUT_DIM, n_in)), b0=bias,
              x_mean=np.zeros(n_in), x_std=np.ones(n_in), y_mean=np.zeros(lp.OUT_DIM),
@@ -106,22 +105,20 @@ def test_policy_anchors_its_target_and_bounds_it_by_the_teleop_speed(tmp_path):
              fixed_stiffness=np.array(True), tilt=np.array([1.0, 0.0, 0.0, 0.0]),
              max_speed=np.array(0.5))  # fmt: skip
     policy = lp.NumpyPolicy(path)
-    obs = _obs(np.array([0.5, 0.0, 0.4]))
-    above_peg = obs["peg_pose"][:3] + [0.0, 0.0, 0.1]
-    above_hole = obs["hole_pose"][:3] + [0.0, 0.0, 0.1]
+    hand = np.array([0.5, 0.0, 0.4])
 
-    def desired(o: dict[str, np.ndarray], t: float) -> np.ndarray:
-        action = policy(o, None, t)
-        assert np.all(action[7:13] == 1.0)  # fixed stiffness: the top of the range
-        return bounds.denormalize(action)[:3]
+    back = hand - [0.1, 0.0, 0.0]
 
-    np.testing.assert_allclose(desired(obs, 0.0), above_peg)  # no history: what it asks
-    np.testing.assert_allclose(desired(obs, 0.1), above_peg)
-    closed = {**obs, "gripper": np.array([0.025, 0.025])}  # on the peg: the hole is the anchor
-    step = (above_hole - above_peg) / np.linalg.norm(above_hole - above_peg)
-    np.testing.assert_allclose(desired(closed, 0.2), above_peg + 0.05 * step)  # 0.5 m/s x 0.1 s
-    np.testing.assert_allclose(desired(closed, 0.3), above_peg + 0.10 * step)
-    np.testing.assert_allclose(desired(closed, 0.0), above_hole)  # a new episode
+    def desired(at: np.ndarray, t: float) -> np.ndarray:
+        return bounds.denormalize(policy(_obs(at), None, t))[:3]
+
+    np.testing.assert_allclose(desired(hand, 0.0), hand + [0.1, 0.0, 0.0])  # no history yet
+    # the hand 10 cm back: the network asks for a 10 cm step back, 0.5 m/s x 0.1 s = 5 cm
+    np.testing.assert_allclose(desired(back, 0.1), hand + [0.05, 0.0, 0.0])
+    np.testing.assert_allclose(desired(hand, 0.2), hand + [0.1, 0.0, 0.0])  # 5 cm: allowed
+    np.testing.assert_allclose(desired(back, 0.0), back + [0.1, 0.0, 0.0])  # a new episode
+    action = policy(_obs(hand), None, 0.0)
+    assert np.all(action[7:13] == 1.0)  # fixed stiffness: the top of the range
 
 
 def _obs(ee_pos: np.ndarray) -> dict[str, np.ndarray]:
