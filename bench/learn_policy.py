@@ -492,6 +492,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--variants", default="variable,fixed", help="variable, fixed or both")
     p.add_argument("--demo-time-limit", type=float, default=90.0, help="demo limit [s]")
+    p.add_argument(
+        "--perturbed-demos", type=int, default=0,
+        help="also generate this many perturbed (DART) demonstrations (seeds --perturbed-seed..)",
+    )  # fmt: skip
+    p.add_argument("--perturbed-seed", type=int, default=1000, help="their first seed")
+    p.add_argument(
+        "--action-noise", type=float, default=0.005,
+        help="their perturbation of the executed position [m] (teleimpedance-generate's)",
+    )  # fmt: skip
     p.add_argument("--include-failed", action="store_true", help="train on failed demos too")
     p.add_argument(
         "--smoke",
@@ -506,7 +515,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not set(variants) <= {"variable", "fixed"} or not variants:
         print("error: --variants takes variable and/or fixed", file=sys.stderr)
         return 2
-    train_seeds = set(range(args.demos))
+    train_seeds = set(range(args.demos)) | set(
+        range(args.perturbed_seed, args.perturbed_seed + args.perturbed_demos)
+    )
     eval_seeds = list(range(args.eval_seed, args.eval_seed + args.eval))
     if train_seeds & set(eval_seeds):
         print("error: evaluation seeds overlap the training seeds", file=sys.stderr)
@@ -517,13 +528,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if datasets is None:
         from teleimpedance.envs.generate import main as generate_main
 
-        dataset = args.out / "demos"
-        datasets = [dataset]
         t0 = time.perf_counter()
-        gen_argv = ["--demos", str(args.demos), "--jobs", str(args.jobs), "-o", str(dataset),
-                    "--force", "--no-progress", "--time-limit", str(args.demo_time_limit)]  # fmt: skip
-        if generate_main(gen_argv) != 0:
-            return 1
+        datasets = []
+        for name, count, seed, noise in (
+            ("demos", args.demos, 0, 0.0),
+            ("demos_perturbed", args.perturbed_demos, args.perturbed_seed, args.action_noise),
+        ):
+            if count <= 0:
+                continue
+            datasets.append(args.out / name)
+            gen_argv = ["--demos", str(count), "--seed", str(seed), "--jobs", str(args.jobs),
+                        "-o", str(datasets[-1]), "--force", "--no-progress",
+                        "--time-limit", str(args.demo_time_limit), "--action-noise", str(noise)]  # fmt: skip
+            if generate_main(gen_argv) != 0:
+                return 1
         report["generate_s"] = time.perf_counter() - t0
     demos, bounds, max_speed = [], None, DEFAULT_MAX_SPEED
     for directory in datasets:
