@@ -116,8 +116,9 @@ def peg_bottom(peg_pose: np.ndarray) -> np.ndarray:
     return np.asarray(peg_pose)[..., :3] - PEG_HALF_LENGTH * axis
 
 
-def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarray:
-    """The policy's input (..., 29) from the low-dim observations and the hand's velocity [m/s].
+def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray | None) -> np.ndarray:
+    """The policy's input (..., 26) from the low-dim observations, and the hand's velocity
+    [m/s] (3 more) unless it is None.
 
     Positions are relative to the objects that matter (the hand to the peg and to the hole,
     the peg's lower face to the hole): the scene is placed anew every episode, and the absolute
@@ -149,8 +150,8 @@ def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray) -> np.ndarr
                 axis=-1,
             ) / YAW_SCALE,
             np.asarray(obs["wrench"], dtype=np.float64)[..., :3] / 10.0,
-            np.asarray(ee_velocity, dtype=np.float64) / VEL_SCALE,
-        ],
+        ]
+        + ([] if ee_velocity is None else [np.asarray(ee_velocity, dtype=np.float64) / VEL_SCALE]),
         axis=-1,
     )  # fmt: skip
 
@@ -205,6 +206,7 @@ class NumpyPolicy:
         self.fixed_stiffness = bool(data["fixed_stiffness"])
         self.tilt = data["tilt"]
         self.max_speed = float(data["max_speed"])
+        self.velocity_input = bool(data["velocity_input"])
         self.reset()
 
     def reset(self) -> None:
@@ -232,7 +234,7 @@ class NumpyPolicy:
         else:
             dt = t - self._t
             velocity = (ee - self._ee) / dt
-        y = self.network(features(obs, velocity))
+        y = self.network(features(obs, velocity if self.velocity_input else None))
         desired = ee + y[OUT_POSITION] * POS_SCALE
         if self._desired is not None:
             step = desired - self._desired
@@ -282,7 +284,7 @@ def load_npz_dataset(
 
 
 def training_arrays(
-    demos: Sequence[Mapping[str, np.ndarray]], bounds: ActionSpace
+    demos: Sequence[Mapping[str, np.ndarray]], bounds: ActionSpace, velocity_input: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(inputs, targets, the commanded tilt) of the samples the policy has to act on.
 
@@ -299,7 +301,7 @@ def training_arrays(
         keep = np.cumsum(a["task/success"]) == 0
         if "interface/teleop_enabled" in a:
             keep &= a["interface/teleop_enabled"].astype(bool)
-        x = features(obs, velocity)
+        x = features(obs, velocity if velocity_input else None)
         y = targets(bounds.normalize(raw), a["obs/ee_pos"], a["obs/ee_quat"], bounds)
         xs.append(x[keep])
         ys.append(y[keep])
@@ -316,6 +318,7 @@ def train(
     *,
     tilt: np.ndarray,
     max_speed: float,
+    velocity_input: bool,
     fixed_stiffness: bool,
     steps: int,
     hidden: int = 256,
@@ -378,7 +381,7 @@ def train(
         x_mean=x_mean, x_std=x_std, y_mean=y_mean, y_std=y_std,
         bounds_low=bounds.low, bounds_high=bounds.high,
         fixed_stiffness=np.array(fixed_stiffness),
-        tilt=tilt, max_speed=np.array(max_speed),
+        tilt=tilt, max_speed=np.array(max_speed), velocity_input=np.array(velocity_input),
         **params,
     )  # fmt: skip
     return {"loss": loss_value, "train_s": elapsed, "samples": float(len(x))}
@@ -502,6 +505,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="their perturbation of the executed position [m] (teleimpedance-generate's)",
     )  # fmt: skip
     p.add_argument("--include-failed", action="store_true", help="train on failed demos too")
+    p.add_argument("--no-velocity", action="store_true", help="no hand-velocity input")
     p.add_argument(
         "--smoke",
         action="store_true",
@@ -560,13 +564,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if {int(a["seed"]) for a in demos} & set(eval_seeds):
         print("error: the dataset holds demonstrations of evaluation seeds", file=sys.stderr)
         return 2
-    x, y, tilt = training_arrays(demos, bounds)
+    x, y, tilt = training_arrays(demos, bounds, not args.no_velocity)
     report["train_demos"] = len(demos)
     t_learn = time.perf_counter()
     for variant in variants:
         policy = args.out / f"policy_{variant}.npz"
         stats = train(
             x, y, bounds, policy, tilt=tilt, max_speed=max_speed,
+            velocity_input=not args.no_velocity,
             fixed_stiffness=variant == "fixed", steps=args.steps,
             hidden=args.hidden, depth=args.depth, batch=args.batch,
         )  # fmt: skip

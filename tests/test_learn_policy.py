@@ -103,7 +103,7 @@ def test_policy_bounds_the_desired_position_by_the_teleop_speed(tmp_path):
              x_mean=np.zeros(n_in), x_std=np.ones(n_in), y_mean=np.zeros(lp.OUT_DIM),
              y_std=np.ones(lp.OUT_DIM), bounds_low=bounds.low, bounds_high=bounds.high,
              fixed_stiffness=np.array(True), tilt=np.array([1.0, 0.0, 0.0, 0.0]),
-             max_speed=np.array(0.5))  # fmt: skip
+             max_speed=np.array(0.5), velocity_input=np.array(True))  # fmt: skip
     policy = lp.NumpyPolicy(path)
     hand = np.array([0.5, 0.0, 0.4])
 
