@@ -283,10 +283,37 @@ def load_npz_dataset(
     return demos, bounds or ActionSpace.default(), max_speed
 
 
+def look_ahead(raw: np.ndarray, position_steps: int, gripper_steps: int) -> np.ndarray:
+    """Raw actions (N, 14) whose position is the one commanded ``position_steps`` later and
+    whose gripper is closed if it closes within ``gripper_steps`` (the last sample repeated
+    past the end).
+
+    Why: the expert dwells (settles over the peg, holds still at the grasp pose before it
+    closes the gripper) and the state does not show for how long it has: the same state is
+    labelled "wait" for most of a dwell and "go on" only at its end, and a reactive policy
+    that averages them waits for ever. Labels a little ahead say "go on" where the expert
+    would soon.
+    """
+    out = np.array(raw, dtype=np.float64, copy=True)
+    n = len(raw)
+    ahead = np.minimum(np.arange(n) + position_steps, n - 1)
+    out[:, POSITION] = raw[ahead][:, POSITION]
+    closed = raw[:, GRIPPER] > 0.5
+    # closed at k if closed anywhere in k .. k + gripper_steps
+    soon = np.array([closed[k : k + gripper_steps + 1].any() for k in range(n)])
+    out[:, GRIPPER] = soon.astype(np.float64)
+    return out
+
+
 def training_arrays(
-    demos: Sequence[Mapping[str, np.ndarray]], bounds: ActionSpace, velocity_input: bool = True
+    demos: Sequence[Mapping[str, np.ndarray]],
+    bounds: ActionSpace,
+    velocity_input: bool = False,
+    position_look_ahead: int = 0,
+    gripper_look_ahead: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(inputs, targets, the commanded tilt) of the samples the policy has to act on.
+    """(inputs, targets, the commanded tilt) of the samples the policy has to act on; the
+    targets look ahead (:func:`look_ahead`) by the given numbers of samples.
 
     Left out: the samples before the expert switches teleop on (the hand held still for a
     start delay, then the same state starts moving: a contradiction a reactive policy can
@@ -297,6 +324,7 @@ def training_arrays(
     for a in demos:
         obs = {k.removeprefix("obs/"): v for k, v in a.items() if k.startswith("obs/")}
         raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
+        raw = look_ahead(raw, position_look_ahead, gripper_look_ahead)
         velocity = finite_velocity(a["obs/ee_pos"], a["time"] / 1e9)
         keep = np.cumsum(a["task/success"]) == 0
         if "interface/teleop_enabled" in a:
@@ -505,7 +533,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="their perturbation of the executed position [m] (teleimpedance-generate's)",
     )  # fmt: skip
     p.add_argument("--include-failed", action="store_true", help="train on failed demos too")
-    p.add_argument("--no-velocity", action="store_true", help="no hand-velocity input")
+    p.add_argument(
+        "--velocity-input", action="store_true",
+        help="give the network the hand's velocity (off: it copies its own motion instead of "
+        "reading where the objects are)",
+    )  # fmt: skip
+    p.add_argument(
+        "--position-look-ahead", type=float, default=0.2,
+        help="the position target is the command this much later [s] (0.2)",
+    )  # fmt: skip
+    p.add_argument(
+        "--gripper-look-ahead", type=float, default=1.0,
+        help="the gripper target is closed if the expert closes it within this [s] (1.0)",
+    )  # fmt: skip
     p.add_argument(
         "--smoke",
         action="store_true",
@@ -564,14 +604,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if {int(a["seed"]) for a in demos} & set(eval_seeds):
         print("error: the dataset holds demonstrations of evaluation seeds", file=sys.stderr)
         return 2
-    x, y, tilt = training_arrays(demos, bounds, not args.no_velocity)
+    rate = 30.0  # [Hz] the generator's and the evaluation's control rate
+    x, y, tilt = training_arrays(
+        demos, bounds, args.velocity_input,
+        int(round(args.position_look_ahead * rate)), int(round(args.gripper_look_ahead * rate)),
+    )  # fmt: skip
     report["train_demos"] = len(demos)
     t_learn = time.perf_counter()
     for variant in variants:
         policy = args.out / f"policy_{variant}.npz"
         stats = train(
             x, y, bounds, policy, tilt=tilt, max_speed=max_speed,
-            velocity_input=not args.no_velocity,
+            velocity_input=args.velocity_input,
             fixed_stiffness=variant == "fixed", steps=args.steps,
             hidden=args.hidden, depth=args.depth, batch=args.batch,
         )  # fmt: skip
