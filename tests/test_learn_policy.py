@@ -130,3 +130,18 @@ def _obs(ee_pos: np.ndarray) -> dict[str, np.ndarray]:
         "peg_pose": np.array([0.5, -0.2, 0.075, 0.0, 0.0, 0.0, 1.0]),
         "hole_pose": np.array([0.5, 0.2, 0.0, 0.0, 0.0, 0.0, 1.0]),
     }
+
+
+def test_look_ahead_labels_close_the_gripper_early_and_lead_the_position():
+    """The gripper target is closed from gripper_steps before the expert closes it; the
+    position target is the command position_steps later, the last one held at the end."""
+    lp = bench_module()
+    raw = np.zeros((10, 14))
+    raw[:, 0] = np.arange(10) * 0.01  # x moves 1 cm per sample
+    raw[6:, 13] = 1.0  # closed from sample 6 on
+    out = lp.look_ahead(raw, 2, 3)
+    np.testing.assert_allclose(out[:, 0], [0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09, 0.09,
+                                           0.09])  # fmt: skip
+    np.testing.assert_array_equal(out[:, 13], [0, 0, 0, 1, 1, 1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(out[:, 3:13], raw[:, 3:13])  # the rest as it was
+    np.testing.assert_array_equal(lp.look_ahead(raw, 0, 0), raw)
