@@ -1,29 +1,31 @@
 """Behaviour cloning of the scripted expert in the VICES action space, evaluated in the environment.
 
-1. Demonstrations: ``teleimpedance-generate``'s generator (training seeds ``0 .. demos-1``),
-   written as an npz dataset through the export's writers and read back from the files.
-2. Training (torch): an MLP from low-dimensional observations to the 14-value normalised action,
-   once with the whole action (variable impedance) and once with the stiffness fixed at the
-   top of its range (constant high stiffness: the usual pose-only action space).
+1. Demonstrations: ``--dataset`` npz datasets, or ``teleimpedance-generate``'s generator
+   (seeds ``0 .. demos-1``, and ``--perturbed-demos`` perturbed ones from ``--perturbed-seed``),
+   written as npz datasets through the export's writers and read back from the files.
+2. Training (torch): an MLP from low-dimensional observations to the action, once with the
+   whole action (variable impedance) and once with the stiffness fixed at the top of its range
+   (constant high stiffness: the usual pose-only action space).
 3. Evaluation: ``--eval`` episodes per policy in ``teleimpedance/PegInHole-v0`` on seeds from
    ``--eval-seed`` on (never a training seed), in ``--jobs`` processes; success rate, insertion
    depth, peak contact force; every episode recorded in the dataset format (``teleimpedance-plot``
    draws them).
 
-The policy file is an ``.npz`` (weights and normalisation); the evaluator runs it with numpy, so
-evaluation needs no torch. Run with the learning venv (torch)::
+The policy file is an ``.npz`` (weights, normalisation, the commanded tilt, the speed limit);
+the evaluator runs it with numpy, so evaluation needs no torch. Run with the learning venv::
 
-    .venv-learn/bin/python bench/learn_policy.py --demos 100 --eval 50 --jobs 2 --out bench_out/bc
+    .venv-learn/bin/python bench/learn_policy.py --demos 100 --perturbed-demos 50 --eval 50 \
+        --jobs 2 --out bench_out/bc
     .venv-learn/bin/python bench/learn_policy.py --smoke --out /tmp/bc_smoke   # seconds
 
-Policy details (decisions, see docs/learning.md): inputs are the end-effector pose, finger
-positions, the peg and hole poses relative to the hand and the peg relative to the hole, and
-the estimated force; quaternions are put on one hemisphere (the hand's x >= 0, the objects'
-w >= 0: both far from the sign boundary in this task) so the network never sees a sign jump.
-The network predicts the desired position relative to the current one (the environment's
-action stays absolute: the policy adds the hand position back), the quaternion, the stiffness
-and the gripper, each standardised; loss MSE; Adam; inputs perturbed with small Gaussian noise
-during training.
+Policy details (decisions, see docs/learning.md): inputs relative to the objects (the hand's
+height and orientation, the fingers, the peg and hole relative to the hand, the peg's lower
+face relative to the hole, the objects' orientations, the yaw differences, the force; no
+absolute x y, no velocity by default); quaternions on one hemisphere. Outputs: the desired
+position relative to the hand, the desired yaw relative to the hand's (the quaternion rebuilt
+with the demonstrations' tilt), the stiffness and the gripper, each standardised; loss MSE;
+Adam; small Gaussian input noise. The targets look ahead (position 0.2 s, gripper 1 s) past
+the expert's dwells; the desired position moves at most the teleop's max_speed per period.
 """
 
 from __future__ import annotations
