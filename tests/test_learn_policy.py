@@ -1,5 +1,5 @@
-"""A smoke run of the behaviour-cloning bench: generate two short demonstrations, train a few
-steps, save the policy file, load it in the evaluator and run one recorded episode.
+"""A smoke run of the behaviour-cloning bench: generate two short demonstrations and a perturbed
+one, train a few steps, save the policy file, load it in the evaluator and run one recorded episode.
 
 Training needs torch, which lives in the learning venv (``.venv-learn``), not in the base venv:
 the bench runs there when it exists (or here when torch is importable); else the test fails,
@@ -35,12 +35,16 @@ def test_smoke_training_saves_a_policy_the_evaluator_runs(tmp_path):
     src = str(ROOT / "src" / "teleimpedance" / "src")
     env = {"PYTHONPATH": src, "PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}
     proc = subprocess.run(
-        [python, str(BENCH), "--smoke", "--variants", "variable", "--out", str(out)],
+        [python, str(BENCH), "--smoke", "--perturbed-demos", "1", "--variants", "variable",
+         "--out", str(out)],
         capture_output=True, text=True, timeout=850, env=env,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
-    assert report["train_demos"] == 2 and report["variable"]["episodes"] == 1
+    # 2 demonstrations and 1 perturbed one (failed ones kept in the smoke run)
+    assert report["train_demos"] == 3 and report["variable"]["episodes"] == 1
+    with np.load(out / "demos_perturbed" / "gen_001000.npz") as f:
+        assert json.loads(str(f["__meta__"]))["generator"]["action_noise"]["position_std"] == 0.005
     with np.load(out / "policy_variable.npz") as f:
         assert int(f["num_layers"]) == 4 and f["w0"].shape[1] == f["x_mean"].shape[0]
         assert f["w3"].shape[0] == f["y_mean"].shape[0] == 11  # pos, yaw, 6 stiffness, gripper
