@@ -36,7 +36,6 @@ from teleimpedance.operator.closed_loop import OperatorLink
 from teleimpedance.operator.script import Observation, TaskInfo
 from teleimpedance.teleop import Pose, TeleopConfig
 
-
 #: the perturbation's factor per impedance phase (:class:`ScriptedExpert`'s default)
 DEFAULT_NOISE_PHASE_SCALE: dict[str, float] = {"align": 0.3, "insert": 0.3}
 

@@ -220,9 +220,7 @@ def make_env(env_kwargs: Mapping[str, Any]) -> Any:
     return PegInHoleEnv(**kwargs)
 
 
-def _init_worker(
-    env_kwargs: Mapping[str, Any], git: str, expert_kwargs: Mapping[str, Any]
-) -> None:
+def _init_worker(env_kwargs: Mapping[str, Any], git: str, expert_kwargs: Mapping[str, Any]) -> None:
     _WORKER["env"] = make_env(env_kwargs)
     _WORKER["git"] = git
     _WORKER["expert"] = dict(expert_kwargs)
