@@ -37,6 +37,7 @@ import numpy as np
 
 from teleimpedance.action_space import ActionSpace
 from teleimpedance.export.core import Demo, set_normalized_actions
+from teleimpedance.export.stats import combine
 
 EXPORT_VERSION = "2"
 INDEX_NAME = "index.json"
@@ -410,8 +411,6 @@ def dataset_info(
 ) -> dict[str, Any]:
     """The dataset-wide entries of ``index.json`` and the HDF5 attributes (the demos' own
     statistics are taken out of their entries)."""
-    from teleimpedance.export.stats import combine
-
     return {
         "action_space": space.to_bounds(),
         "statistics": combine(d.pop("_statistics") for d in demos),
