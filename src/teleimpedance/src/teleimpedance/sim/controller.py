@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from teleimpedance.params import REQUIRED, ParamError, ParamReader
 
@@ -87,18 +86,14 @@ class ControllerConfig:
         return cfg
 
 
-def orientation_error(target: Rotation, current: Rotation) -> np.ndarray:
-    """Rotation vector (base frame) that turns ``current`` into ``target`` [rad], |.| <= pi."""
-    return (target * current.inv()).as_rotvec()
-
-
 # The 1 kHz loop does its quaternion algebra on plain floats (x y z w, Hamilton product, as
 # scipy's Rotation composes): a scipy Rotation costs tens of microseconds per operation there.
 Quaternion = tuple[float, float, float, float]
 
 
 def _quat_error(target: Sequence[float], current: Sequence[float]) -> tuple[float, float, float]:
-    """``orientation_error`` for unit quaternions: rotvec(target * current^-1), |.| <= pi."""
+    """Rotation vector (base frame) that turns unit quaternion ``current`` into ``target``:
+    rotvec(target * current^-1) [rad], |.| <= pi."""
     ax, ay, az, aw = target
     bx, by, bz, bw = current
     # target * conj(current)
@@ -192,11 +187,6 @@ class CartesianImpedanceController:
         object as ``compute``'s target later means "no new target"."""
         self._target_q = quaternion
         self._ef = (0.0, 0.0, 0.0)
-
-    @property
-    def rotation_d(self) -> Rotation:
-        """The filtered target orientation."""
-        return Rotation.from_quat(self.quaternion_d)
 
     def _alpha(self, tau: float) -> float:
         return 1.0 if tau <= 0 else self.dt / (tau + self.dt)

@@ -223,8 +223,9 @@ class SimRobot:
             com += mass * np.asarray(
                 b.getLinkState(h.robot, link, computeForwardKinematics=True)[0]
             )
-        self._ee_com_local = hand_rot.inv().apply(com / self.ee_mass - np.asarray(hand_ls[4]))
-        self._ee_com_local_floats = tuple(self._ee_com_local.tolist())
+        self._ee_com_local = tuple(
+            hand_rot.inv().apply(com / self.ee_mass - np.asarray(hand_ls[4])).tolist()
+        )  # floats: the 1 kHz wrench estimate multiplies them one by one
         self.time = self._t0
         self.steps = 0
         self._read_state()
@@ -242,7 +243,6 @@ class SimRobot:
         self.tau = np.zeros(7)
         self.ext_wrench_applied = np.zeros(6)
         self._ext_active = False
-        self._wrench_raw = np.zeros(6)
         self.wrench = np.zeros(6)
         self._wrench_alpha = (
             1.0
@@ -379,21 +379,20 @@ class SimRobot:
         self.dq = np.asarray(self.dq9[:7])
         ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
         self.position = np.asarray(ls[4])
-        self._quat = ls[5]  # the controller's (a tuple: its algebra is on floats)
-        self.quaternion = np.asarray(ls[5])
+        self._quat = ls[5]  # a tuple: the controller's algebra is on floats
         self._rot_matrix = b.getMatrixFromQuaternion(ls[5])  # row-major 3x3, 9 floats
         self._com_world = ls[0]
         self._ft = b.getJointState(h.robot, h.hand_link)[2]
 
     @property
-    def rotation(self) -> Rotation:
-        """The hand's orientation in panda_link0."""
-        return Rotation.from_quat(self.quaternion)
+    def quaternion(self) -> np.ndarray:
+        """The hand's orientation in panda_link0 (x y z w), as the last step read it."""
+        return np.asarray(self._quat)
 
     @property
-    def target_rotation(self) -> Rotation:
-        """The commanded (unfiltered) hand orientation."""
-        return Rotation.from_quat(self.target_quaternion)
+    def rotation(self) -> Rotation:
+        """The hand's orientation in panda_link0."""
+        return Rotation.from_quat(self._quat)
 
     def _jacobian(self) -> np.ndarray:
         # pybullet's localPosition is relative to the link's centre of mass: the hand frame origin
@@ -430,12 +429,11 @@ class SimRobot:
         ny = r10 * mx + r11 * my + r12 * mz + cz * sx - cx * sz
         nz = r20 * mx + r21 * my + r22 * mz + cx * sy - cy * sx
         # Gravity of the hand subtree, m g along z, and its moment r_com x (m g) about the origin.
-        lx, ly, lz = self._ee_com_local_floats
+        lx, ly, lz = self._ee_com_local
         rx = r00 * lx + r01 * ly + r02 * lz
         ry = r10 * lx + r11 * ly + r12 * lz
         mgz = self.ee_mass * self.cfg.gravity
         raw = np.array((-sx, -sy, -sz - mgz, -nx - ry * mgz, -ny + rx * mgz, -nz))
-        self._wrench_raw = raw
         self.wrench = self.wrench + self._wrench_alpha * (raw - self.wrench)
 
     # ------------------------------------------------------------------ stepping
@@ -499,7 +497,7 @@ class SimRobot:
     # ------------------------------------------------------------------ readings
     def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """panda_hand in panda_link0: (position [m], quaternion x y z w)."""
-        return self.position.copy(), self.quaternion.copy()
+        return self.position.copy(), self.quaternion
 
     def joint_state(self) -> JointState:
         """Arm and finger joints: positions, velocities, efforts (arm: applied torque; fingers: motor force)."""
