@@ -251,6 +251,40 @@ def test_watchdog_holds_when_commands_stop(config):
         sim.close()
 
 
+def test_a_stop_brakes_from_where_the_hand_is_without_the_filters_glide(config):
+    """teleop's fault stop: the robot moves at 0.1 m/s under 150 N/m, then the command is the
+    measured pose at the brake gains (1000 N/m, damping ratio 1.5). Given with ``stop`` the
+    target and gains skip the controller's filters; as an ordinary command they glide there."""
+    k_move = [150.0] * 3 + [10.0] * 3
+    k_stop = np.array([1000.0] * 3 + [30.0] * 3)
+    d_stop = [2 * 1.5 * np.sqrt(x) for x in k_stop]
+    travel = {}
+    for how in ("stop", "set_command"):
+        sim = SimRobot(config, on_event=lambda msg: None)
+        try:
+            p0, q0 = sim.ee_pose()
+            hold(sim, p0, q0, k_move, 0.3)
+            for i in range(100):  # 1 s along y at 0.1 m/s, commands at 100 Hz
+                sim.set_command(p0 + [0.0, 0.001 * (i + 1), 0.0], q0, k_move, damping(k_move))
+                sim.step(10)
+            here, q_here = sim.ee_pose()
+            assert getattr(sim, how)(here, q_here, k_stop, d_stop)
+            if how == "stop":
+                assert np.allclose(sim.ctrl.position_d, here) and np.allclose(
+                    sim.ctrl.stiffness, k_stop
+                )
+            peak = 0.0
+            for _ in range(150):
+                sim.set_command(here, q_here, k_stop, d_stop)
+                sim.step(10)
+                peak = max(peak, float(np.linalg.norm(sim.position - here)))
+            travel[how] = peak
+        finally:
+            sim.close()
+    # Measured 1.8 mm and 5.7 mm.
+    assert travel["stop"] < 0.003 and travel["stop"] < 0.5 * travel["set_command"], travel
+
+
 def test_nan_and_out_of_workspace_commands_are_rejected(config):
     events: list[str] = []
     sim = SimRobot(config, on_event=events.append)

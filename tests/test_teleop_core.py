@@ -343,7 +343,8 @@ def test_hold_keeps_stiffness_when_the_device_is_gone():
     k_high = outs[-1].stiffness.copy()
     core.on_connected(0.3, False)
     outs = run_until(core, 0.3, 0.6, lambda t: hand_at(0.0), lambda t: state(fsr_t=0))
-    assert np.allclose(outs[-1].stiffness, k_high)
+    # Kept (the rotational part lifted to the fault stop's brake stiffness, 30 Nm/rad).
+    assert np.allclose(outs[-1].stiffness, np.maximum(k_high, STOP_STIFFNESS))
 
 
 def test_workspace_clamp_and_speed_limit():
@@ -423,6 +424,58 @@ def test_a_fault_stops_a_lagging_robot_where_it_is_but_teleop_off_holds_the_comm
             assert np.linalg.norm(out.pose.position - prev.pose.position) < 1e-3
 
 
+STOP_STIFFNESS = np.array([1000.0] * 3 + [30.0] * 3)  # the config's fault_stop_stiffness_*
+
+
+def test_a_fault_while_following_brakes_stiffly_once_then_the_stiffness_returns_at_its_rate():
+    core = make_core(pose_timeout=0.1)
+    outs = []
+    for i in range(400):
+        t = i * 0.01
+        teleop = not (2.0 <= t < 2.2)  # the operator re-engages at 2.2 s
+        core.on_interface_state(t, state(teleop=teleop))
+        if not 0.5 <= t < 0.9:  # the tracker is dead for 0.4 s
+            core.on_tracking(t, True)
+            core.on_interface_pose(t, hand_at(0.1 * t))
+        core.on_robot_pose(t, outs[-1].pose if outs else ROBOT0)
+        outs.append(core.step(t))
+    stops = [i for i, o in enumerate(outs) if o.stop]
+    first = stops[0]
+    assert stops == [first], "one stop per fault hold"
+    assert outs[first].reason == "interface pose stale" and not outs[first - 1].holding
+    assert np.allclose(outs[first - 1].stiffness, [150.0] * 3 + [10.0] * 3)
+    # The whole fault hold (stale, then re-engage) brakes with the stop stiffness, damping 1.5.
+    for o in outs[first:200]:
+        assert o.reason in ("interface pose stale", "re-engage: switch teleop off and on")
+        assert np.allclose(o.stiffness, STOP_STIFFNESS)
+        assert np.allclose(damping_ratio(o.stiffness, o.damping), 1.5)
+    # Teleop off, then following again: back to the operator's, at 3000 N/m/s (no step).
+    assert outs[205].reason == "teleop off"
+    assert np.allclose(damping_ratio(outs[205].stiffness, outs[205].damping), 0.707)
+    k = np.array([o.stiffness[0] for o in outs[199:]])
+    assert np.all(np.diff(k) <= 1e-9) and np.all(np.diff(k) >= -3000.0 * 0.01 - 1e-9)
+    assert k[-1] == pytest.approx(150.0)
+
+
+def test_a_fault_during_a_clutch_hold_does_not_brake_and_zero_keeps_the_operators_stiffness():
+    core = make_core()
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.0), lambda t: state(teleop=False))
+    core.on_connected(0.3, False)
+    out = feed(core, 0.31, hand_at(0.0), state(teleop=False))
+    assert out.reason == "device disconnected" and not out.stop
+    assert np.allclose(out.stiffness, [150.0] * 3 + [10.0] * 3)
+    core = make_core(fault_stop_stiffness_translational=0, fault_stop_stiffness_rotational=0)
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    core.on_connected(0.3, False)
+    out = feed(core, 0.31, hand_at(0.031), state())
+    assert out.stop and np.allclose(out.stiffness, [150.0] * 3 + [10.0] * 3)
+    # Capped at the FSR range's top, so the robot side's range check covers it.
+    core = make_core(fsr_translational={"k_min": 100.0, "k_max": 400.0})
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    core.on_connected(0.3, False)
+    assert np.allclose(feed(core, 0.31, hand_at(0.031), state()).stiffness[:3], 400.0)
+
+
 # ---------------------------------------------------------------- haptic
 
 
@@ -449,6 +502,8 @@ def test_config_errors_name_the_parameter():
         TeleopConfig.from_dict({"fsr_rotational": {"k_min": 10, "k_max": 1}})
     with pytest.raises(ConfigError, match="workspace"):
         TeleopConfig.from_dict({"workspace_min": [1, 1, 1], "workspace_max": [0, 0, 0]})
+    with pytest.raises(ConfigError, match="fault_stop_stiffness_rotational"):
+        TeleopConfig.from_dict({"fault_stop_stiffness_rotational": -1.0})
 
 
 def test_config_yaml_loads():

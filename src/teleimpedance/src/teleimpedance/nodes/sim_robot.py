@@ -57,6 +57,9 @@ class SimRobotNode:
         teleop/command (teleimpedance_msgs/ImpedanceCommand): target panda_hand pose in
             panda_link0, stiffness, damping (per unit mass, see README). Stale (older than
             ~safety/command_timeout of sim time), NaN/inf or out-of-workspace -> hold.
+        teleop/stop (teleimpedance_msgs/ImpedanceCommand): a command applied at once, its target
+            and gains skipping the controller's filters (teleop's fault stop); ignored when
+            older than the last command.
         teleop/gripper (teleimpedance_msgs/GripperCommand): closed (grasp with force) / open to width.
 
     Published topics:
@@ -125,6 +128,8 @@ class SimRobotNode:
 
         self._lock = threading.Lock()
         self._command: ImpedanceCommand | None = None
+        self._stop: ImpedanceCommand | None = None
+        self._last_command_stamp = rospy.Time(0)
         self._gripper: GripperCommand | None = None
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
@@ -143,6 +148,9 @@ class SimRobotNode:
             self.pub_task = rospy.Publisher("sim/task", TaskStatus, queue_size=qs)
         self.tf = tf2_ros.TransformBroadcaster() if self.publish_object_tf else None
         rospy.Subscriber("teleop/command", ImpedanceCommand, self._on_command, queue_size=1)
+        rospy.Subscriber(
+            "teleop/stop", ImpedanceCommand, self._on_stop, queue_size=1, tcp_nodelay=True
+        )
         rospy.Subscriber("teleop/gripper", GripperCommand, self._on_gripper, queue_size=10)
         rospy.Service("sim/reset", Trigger, self._on_reset)
 
@@ -164,6 +172,10 @@ class SimRobotNode:
         with self._lock:
             self._command = msg
 
+    def _on_stop(self, msg: ImpedanceCommand) -> None:
+        with self._lock:
+            self._stop = msg
+
     def _on_gripper(self, msg: GripperCommand) -> None:
         with self._lock:
             self._gripper = msg
@@ -179,10 +191,19 @@ class SimRobotNode:
     def _apply_inputs(self) -> None:
         with self._lock:
             cmd, self._command = self._command, None
+            stop, self._stop = self._stop, None
             grip, self._gripper = self._gripper, None
+        # A stop is a command applied at once. It comes with the command of the same stamp (or
+        # just before it); one older than the newest command is overtaken by it: ignored.
+        apply = self.sim.set_command
+        if stop is not None:
+            newest = self._last_command_stamp if cmd is None else cmd.header.stamp
+            if stop.header.stamp >= max(newest, self._last_command_stamp):
+                cmd, apply = stop, self.sim.stop
         if cmd is not None:
+            self._last_command_stamp = cmd.header.stamp
             p, o = cmd.pose.position, cmd.pose.orientation
-            accepted = self.sim.set_command(
+            accepted = apply(
                 [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], list(cmd.stiffness), list(cmd.damping)
             )
             if accepted and self.sim.last_clamp:

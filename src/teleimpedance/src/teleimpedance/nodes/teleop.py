@@ -68,6 +68,9 @@ class TeleopNode:
 
     Published topics:
         teleop/command (teleimpedance_msgs/ImpedanceCommand): frame ``~base_frame``.
+        teleop/stop (teleimpedance_msgs/ImpedanceCommand): the first command of a fault hold
+            that began while following, again (it is on teleop/command too): sim_robot applies
+            it at once, without its target filter.
         teleop/gripper (teleimpedance_msgs/GripperCommand, latched): on every button change.
         interface/haptic (std_msgs/Float32): vibration intensity 0..1, at most ``~haptic_rate``.
         teleop/status (std_msgs/String, latched): JSON {holding, reason, engaged, scaling,
@@ -107,6 +110,9 @@ class TeleopNode:
         self.last_state: InterfaceInput | None = None
 
         self.pub_cmd = rospy.Publisher("teleop/command", ImpedanceCommand, queue_size=10)
+        self.pub_stop = rospy.Publisher(
+            "teleop/stop", ImpedanceCommand, queue_size=2, tcp_nodelay=True
+        )
         self.pub_grip = rospy.Publisher("teleop/gripper", GripperCommand, queue_size=2, latch=True)
         self.pub_haptic = rospy.Publisher("interface/haptic", Float32, queue_size=2)
         self.pub_status = rospy.Publisher("teleop/status", String, queue_size=2, latch=True)
@@ -242,6 +248,8 @@ class TeleopNode:
         msg.stiffness = [float(v) for v in out.stiffness]
         msg.damping = [float(v) for v in out.damping]
         self.pub_cmd.publish(msg)
+        if out.stop:
+            self.pub_stop.publish(msg)
         if self.pub_desired.get_num_connections() > 0:
             self.desired_msg.header.stamp = msg.header.stamp
             self.desired_msg.pose = msg.pose

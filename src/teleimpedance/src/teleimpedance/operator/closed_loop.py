@@ -198,7 +198,8 @@ def run_closed_loop(
             out = link.command(t, ee, sim.wrench[:3])
             if out is not None:
                 holding, reason = out.holding, out.reason
-                sim.set_command(out.pose.position, out.pose.quat(), out.stiffness, out.damping)
+                apply = sim.stop if out.stop else sim.set_command  # as sim_robot's teleop/stop
+                apply(out.pose.position, out.pose.quat(), out.stiffness, out.damping)
                 if out.gripper is not None:
                     g = out.gripper
                     sim.set_gripper(g.closed, g.width, g.force)

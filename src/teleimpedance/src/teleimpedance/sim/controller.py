@@ -205,6 +205,22 @@ class CartesianImpedanceController:
         self._damping_matrix = None
         self.steps = 0
 
+    def restart_filters(
+        self,
+        position: np.ndarray,
+        quaternion: Sequence[float],
+        stiffness: np.ndarray,
+        damping: np.ndarray,
+    ) -> None:
+        """Put the filtered target and gains at these values now (a stop: no glide from the
+        previous target); pass the same quaternion object to :meth:`compute` afterwards."""
+        self.position_d = np.asarray(position, dtype=float).copy()
+        self.quaternion_d = quaternion
+        self.stiffness = np.asarray(stiffness, dtype=float).copy()
+        self.damping = np.asarray(damping, dtype=float).copy()
+        self._gains_settled = False
+        self._damping_matrix = None
+
     def clamp_gains(
         self, stiffness: np.ndarray, damping: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:

@@ -315,6 +315,23 @@ class SimRobot:
             self._logged_episode = False
         return True
 
+    def stop(
+        self,
+        position: Sequence[float],
+        quaternion: Sequence[float],
+        stiffness: Sequence[float],
+        damping: Sequence[float],
+    ) -> bool:
+        """A command applied at once: the target and the gains skip the controller's filters
+        (teleop's fault stop, so the robot brakes from where it is instead of gliding on with the
+        previous target). Checked and returned as :meth:`set_command`."""
+        if not self.set_command(position, quaternion, stiffness, damping):
+            return False
+        self.ctrl.restart_filters(
+            self.target_position, self.target_quaternion, self.stiffness, self.damping
+        )
+        return True
+
     def set_gripper(self, closed: bool, width: float = 0.08, force: float = 0.0) -> None:
         """Gripper command: ``closed`` grasps with ``force`` [N]; open moves to ``width`` [m]."""
         width = float(width) if np.isfinite(width) else self.gripper_width

@@ -80,6 +80,12 @@ class TeleopConfig:
             disconnected, interface state or pose stale), keep holding until the operator
             switches teleop off and on again [bool].
         fault_hold_max_offset: bound of the static-deflection shift of a fault hold, per axis [m].
+        fault_stop_stiffness_translational: a fault while following brakes with at least this
+            x/y/z stiffness [N/m], capped at ``fsr_translational.k_max`` (0: the operator's).
+        fault_stop_stiffness_rotational: the same for rx/ry/rz [Nm/rad], capped at
+            ``fsr_rotational.k_max``.
+        fault_stop_damping_ratio: the damping ratio of a fault hold [1] (``damping_ratio``
+            otherwise).
         haptic_deadband: contact force below which there is no vibration [N].
         haptic_saturation: contact force at which the vibration saturates at 1 [N].
         haptic_gain_max: vibration intensity at saturation [1, 0..1].
@@ -110,6 +116,9 @@ class TeleopConfig:
     require_connected: bool = True
     reengage_after_fault: bool = True
     fault_hold_max_offset: float = 0.03
+    fault_stop_stiffness_translational: float = 1000.0
+    fault_stop_stiffness_rotational: float = 30.0
+    fault_stop_damping_ratio: float = 1.5
     haptic_deadband: float = 2.0
     haptic_saturation: float = 30.0
     haptic_gain_max: float = 1.0
@@ -137,9 +146,13 @@ class TeleopConfig:
                 "robot_timeout",
                 "haptic_saturation",
                 "fault_hold_max_offset",
+                "fault_stop_damping_ratio",
             ),
             ConfigError,
         )
+        for name in ("fault_stop_stiffness_translational", "fault_stop_stiffness_rotational"):
+            if not getattr(self, name) >= 0.0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 < self.scaling_min <= self.scaling_max:
             raise ConfigError(
                 f"need 0 < scaling_min <= scaling_max, got {self.scaling_min}, {self.scaling_max}"

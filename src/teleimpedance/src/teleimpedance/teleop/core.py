@@ -22,7 +22,12 @@ Maths (DESIGN.md 4-6):
   stiffness, ``p_hold = p_ee - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
   that lags behind a moving command stops instead of running on to it, and a carried load or
   a contact does not make it sag or jump. The command goes there at once (it moves back to
-  where the robot is, so the robot brakes instead of running on). Each transition between holding (with its reason) and
+  where the robot is, so the robot brakes instead of running on). A fault that comes while
+  following brakes stiffly: the stiffness is lifted to at least ``fault_stop_stiffness_*``
+  (the deflection is computed with it) and the damping ratio is ``fault_stop_damping_ratio``;
+  after the hold the stiffness returns to the FSRs' at its rate limit. The first command of
+  such a braking hold is flagged :attr:`TeleopOutput.stop`: the robot side applies it at once,
+  without its target filter. Each transition between holding (with its reason) and
   running is reported once in :attr:`TeleopOutput.events`. The target position is clamped to a
   workspace box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
 
@@ -114,6 +119,8 @@ class TeleopOutput:
         gripper: a gripper command when the button changed (else None).
         events: human-readable hold/resume transitions since the last step (each once).
         clamped: what the workspace box changed in the target this step ("" when nothing).
+        stop: the first command of a fault hold that began while following: apply it at once,
+            unfiltered (the node also publishes it on teleop/stop).
     """
 
     pose: Pose
@@ -125,6 +132,7 @@ class TeleopOutput:
     gripper: GripperOutput | None = None
     events: list[str] = field(default_factory=list)
     clamped: str = ""
+    stop: bool = False
 
 
 class TeleopCore:
@@ -159,6 +167,11 @@ class TeleopCore:
         self._t_robot = -math.inf
         self._force = np.zeros(3)
         self._fault_hold: Pose | None = None
+        self._braking = False  # in a fault hold that began while following
+        self._stop_stiffness = np.array(
+            [min(config.fault_stop_stiffness_translational, config.fsr_translational.k_max)] * 3
+            + [min(config.fault_stop_stiffness_rotational, config.fsr_rotational.k_max)] * 3
+        )
         # Command state.
         self._command: Pose | None = None
         self._t_command: float | None = None
@@ -341,18 +354,28 @@ class TeleopCore:
         scale = self.scaling_factor(state.scaling) if state is not None else c.scaling_min
 
         dt = max(0.0, t - self._t_command)
+        damping_ratio = c.damping_ratio
+        stop = False
         if reason in FAULTS:
-            self._engaged = False
+            if self._fault_hold is None:
+                # Following when the fault came: brake (a hold that was already still needs not).
+                self._braking = stop = self._engaged
+            if self._braking:
+                stiffness = self._shaper.raise_to(self._stop_stiffness)
+                damping_ratio = c.fault_stop_damping_ratio
             if self._fault_hold is None:
                 self._fault_hold = self._stop_pose(t, stiffness)
+            self._engaged = False
             target = self._fault_hold
         elif reason:
             self._engaged = False
             self._fault_hold = None
+            self._braking = False
             target = self._command
         else:
             assert self._hand is not None
             self._fault_hold = None
+            self._braking = False
             if not self._engaged:
                 self._hand0 = self._hand
                 self._anchor = self._command
@@ -371,13 +394,14 @@ class TeleopCore:
         return TeleopOutput(
             pose=self._command,
             stiffness=stiffness,
-            damping=damping_for(stiffness, c.damping_ratio),
+            damping=damping_for(stiffness, damping_ratio),
             holding=bool(reason),
             reason=reason,
             scaling=scale,
             gripper=gripper,
             events=events,
             clamped=self._clamped,
+            stop=stop,
         )
 
     @property

@@ -106,6 +106,12 @@ class StiffnessShaper:
         kr = fsr_to_stiffness(fsr_rotational, self._cal_r)
         self._target = np.array([kt] * 3 + [kr] * 3, dtype=float)
 
+    def raise_to(self, floor: np.ndarray) -> np.ndarray:
+        """Lift the current stiffness to at least ``floor`` at once (a fault stop brakes stiffly)
+        and return it; :meth:`update` then brings it back to the FSR target at the rate limit."""
+        self._k = np.maximum(self._k, floor)
+        return self._k.copy()
+
     def update(self, t: float) -> np.ndarray:
         """Move the stiffness towards the target, at most ``rate * dt``; returns it.
 
