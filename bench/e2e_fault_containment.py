@@ -118,7 +118,7 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
     if name == "teleop":
         t_hold = t_kill + 0.25  # sim_robot's command_timeout
     ee = probe.window(probe.ee, t_hold, t_resume)
-    ee_hold = probe.last_before(probe.ee, t_hold)
+    ee_hold = probe.at(probe.ee, t_hold)
     ee_detect = probe.window(probe.ee, t_kill, t_hold)
     with probe.lock:
         trace = [

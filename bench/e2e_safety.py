@@ -83,6 +83,18 @@ class Probe:
             vals = [v for s, v in series if s <= t]
         return vals[-1]
 
+    def at(self, series: list, t: float) -> np.ndarray:
+        """The value at time ``t``, linear between the samples around it (the last one after
+        them, the first one before them)."""
+        with self.lock:
+            times = np.array([s for s, _ in series])
+            values = np.array([v for _, v in series])
+        k = int(np.searchsorted(times, t))
+        if k == 0 or k == len(times):
+            return values[min(k, len(times) - 1)]
+        w = (t - times[k - 1]) / max(times[k] - times[k - 1], 1e-12)
+        return values[k - 1] + w * (values[k] - values[k - 1])
+
     def holding_reasons(self, t0: float, t1: float) -> list[str]:
         with self.lock:
             return [s["reason"] for t, s in self.status if t0 <= t <= t1 and s["holding"]]

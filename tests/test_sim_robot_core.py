@@ -253,11 +253,11 @@ def test_watchdog_holds_when_commands_stop(config):
 
 def test_a_stop_brakes_from_where_the_hand_is_without_the_filters_glide(config):
     """teleop's fault stop: the robot moves at 0.1 m/s under 150 N/m, then the command is the
-    measured pose at the brake gains (1000 N/m, damping ratio 1.5). Given with ``stop`` the
+    measured pose at the brake gains (1000 N/m, damping ratio 3). Given with ``stop`` the
     target and gains skip the controller's filters; as an ordinary command they glide there."""
     k_move = [150.0] * 3 + [10.0] * 3
     k_stop = np.array([1000.0] * 3 + [30.0] * 3)
-    d_stop = [2 * 1.5 * np.sqrt(x) for x in k_stop]
+    d_stop = [2 * 3.0 * np.sqrt(x) for x in k_stop]
     travel = {}
     for how in ("stop", "set_command"):
         sim = SimRobot(config, on_event=lambda msg: None)
@@ -281,7 +281,7 @@ def test_a_stop_brakes_from_where_the_hand_is_without_the_filters_glide(config):
             travel[how] = peak
         finally:
             sim.close()
-    # Measured 1.8 mm and 5.7 mm.
+    # Measured 1.2 mm and 4.1 mm.
     assert travel["stop"] < 0.003 and travel["stop"] < 0.5 * travel["set_command"], travel
 
 

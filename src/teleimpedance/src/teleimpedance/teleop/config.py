@@ -118,7 +118,7 @@ class TeleopConfig:
     fault_hold_max_offset: float = 0.03
     fault_stop_stiffness_translational: float = 1000.0
     fault_stop_stiffness_rotational: float = 30.0
-    fault_stop_damping_ratio: float = 1.5
+    fault_stop_damping_ratio: float = 3.0
     haptic_deadband: float = 2.0
     haptic_saturation: float = 30.0
     haptic_gain_max: float = 1.0

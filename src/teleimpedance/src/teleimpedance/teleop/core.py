@@ -19,15 +19,17 @@ Maths (DESIGN.md 4-6):
   lost. Teleop off (the operator's clutch) holds the last command, so the command never jumps.
   A fault (disconnected, stale, lost) stops the robot where it is: the hold pose becomes the
   measured pose shifted by the static deflection the external force causes at the current
-  stiffness, ``p_hold = p_ee - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
+  stiffness, ``p_hold = p_rest - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
   that lags behind a moving command stops instead of running on to it, and a carried load or
   a contact does not make it sag or jump. The command goes there at once (it moves back to
-  where the robot is, so the robot brakes instead of running on). A fault that comes while
-  following brakes stiffly: the stiffness is lifted to at least ``fault_stop_stiffness_*``
-  (the deflection is computed with it) and the damping ratio is ``fault_stop_damping_ratio``;
-  after the hold the stiffness returns to the FSRs' at its rate limit. The first command of
-  such a braking hold is flagged :attr:`TeleopOutput.stop`: the robot side applies it at once,
-  without its target filter. Each transition between holding (with its reason) and
+  where the robot is, so the robot brakes instead of running on), and when the robot was
+  following, that first command is flagged :attr:`TeleopOutput.stop`: the robot side applies
+  it at once, without its target filter. When a node or the link died (the latching faults)
+  the stop also brakes stiffly: the stiffness is lifted at once to at least
+  ``fault_stop_stiffness_*`` and the damping ratio is ``fault_stop_damping_ratio`` until the
+  operator re-engages; the stiffness returns to the FSRs' at its rate limit, and the hold
+  target moves with it (``p_rest - F_ext / k(t)``) so the robot stays at rest. Each transition
+  between holding (with its reason) and
   running is reported once in :attr:`TeleopOutput.events`. The target position is clamped to a
   workspace box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
 
@@ -120,7 +122,7 @@ class TeleopOutput:
         events: human-readable hold/resume transitions since the last step (each once).
         clamped: what the workspace box changed in the target this step ("" when nothing).
         stop: the first command of a fault hold that began while following: apply it at once,
-            unfiltered (the node also publishes it on teleop/stop).
+            unfiltered (the node publishes it on teleop/stop too).
     """
 
     pose: Pose
@@ -166,8 +168,10 @@ class TeleopCore:
         self._robot: Pose | None = None
         self._t_robot = -math.inf
         self._force = np.zeros(3)
-        self._fault_hold: Pose | None = None
-        self._braking = False  # in a fault hold that began while following
+        self._in_fault = False
+        # From a fault's stop until the next engage: the robot's rest pose and the force on it.
+        self._rest: tuple[Pose, np.ndarray] | None = None
+        self._braking = False  # a node or the link died while following: brake stiffly
         self._stop_stiffness = np.array(
             [min(config.fault_stop_stiffness_translational, config.fsr_translational.k_max)] * 3
             + [min(config.fault_stop_stiffness_rotational, config.fsr_rotational.k_max)] * 3
@@ -303,15 +307,22 @@ class TeleopCore:
             self._command.position + delta, Rotation.from_rotvec(rel) * self._command.rotation
         )
 
-    def _stop_pose(self, t: float, stiffness: np.ndarray) -> Pose:
-        """Where to hold after a fault: the measured pose minus the static deflection."""
-        assert self._command is not None
+    def _rest_now(self, t: float) -> tuple[Pose, np.ndarray] | None:
+        """Where a fault stops the robot: its measured pose and the external force on it then
+        (None when the measured pose is too old to use)."""
+        if self._robot is None or t - self._t_robot > self.config.robot_timeout:
+            return None
+        return self._robot, self._force.copy()
+
+    def _held_at_rest(self, stiffness: np.ndarray) -> Pose:
+        """The hold target that keeps the robot at rest under the stop's external force: the
+        rest pose minus the static deflection ``F_ext / k`` at this stiffness."""
+        assert self._rest is not None
         c = self.config
-        if self._robot is None or t - self._t_robot > c.robot_timeout:
-            return self._command
+        rest, force = self._rest
         k = np.maximum(stiffness[:3], 1e-6)
-        offset = np.clip(-self._force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
-        return Pose(self._robot.position + offset, self._robot.rotation)
+        offset = np.clip(-force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
+        return Pose(rest.position + offset, rest.rotation)
 
     # ------------------------------------------------------------------ step
     def step(self, t: float) -> TeleopOutput | None:
@@ -356,25 +367,25 @@ class TeleopCore:
         dt = max(0.0, t - self._t_command)
         damping_ratio = c.damping_ratio
         stop = False
-        if reason in FAULTS:
-            if self._fault_hold is None:
-                # Following when the fault came: brake (a hold that was already still needs not).
-                self._braking = stop = self._engaged
-            if self._braking:
+        if reason in FAULTS and not self._in_fault:
+            # The fault begins: stop where the robot is. While following, the robot side applies
+            # this first command at once; after a node or the link died, also brake stiffly.
+            stop = self._engaged
+            if stop and reason in LATCHING_FAULTS:
                 stiffness = self._shaper.raise_to(self._stop_stiffness)
-                damping_ratio = c.fault_stop_damping_ratio
-            if self._fault_hold is None:
-                self._fault_hold = self._stop_pose(t, stiffness)
+                self._braking = True
+            self._rest = self._rest_now(t)
+        self._in_fault = reason in FAULTS
+        if self._braking:
+            damping_ratio = c.fault_stop_damping_ratio
+        if reason:
             self._engaged = False
-            target = self._fault_hold
-        elif reason:
-            self._engaged = False
-            self._fault_hold = None
-            self._braking = False
-            target = self._command
+            # Held at rest, the target follows the stiffness (braking, then back to the FSRs'
+            # at the rate limit) so the robot stays put; a plain clutch hold keeps the command.
+            target = self._command if self._rest is None else self._held_at_rest(stiffness)
         else:
             assert self._hand is not None
-            self._fault_hold = None
+            self._rest = None
             self._braking = False
             if not self._engaged:
                 self._hand0 = self._hand
