@@ -43,8 +43,7 @@ def test_killed_tracker_holds_the_robot_respawns_and_resumes_after_re_engaging(t
     # Back, but held until the expert switched teleop off and on.
     assert "re-engage: switch teleop off and on" in r["reasons"], r
     assert r["resumed"], r
-    # It brakes from the expert's speed where the fault was seen (no running on to the moving
-    # command): the 5 mm is met at low speed, braking from speed takes more (see
-    # docs/teleop.md); a jump or a run-away would be far beyond this bound.
+    # It stops from the expert's speed where the fault was seen: teleop/stop (no glide of the
+    # target filter) and the brake gains. Measured 2.6-3.4 mm here; 14 mm before teleop/stop.
     assert r["detection_s"] < 1.0, r
-    assert r["hold_distance_mm"] < 30.0, r
+    assert r["hold_distance_mm"] < 5.0, r

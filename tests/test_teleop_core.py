@@ -343,7 +343,8 @@ def test_hold_keeps_stiffness_when_the_device_is_gone():
     k_high = outs[-1].stiffness.copy()
     core.on_connected(0.3, False)
     outs = run_until(core, 0.3, 0.6, lambda t: hand_at(0.0), lambda t: state(fsr_t=0))
-    assert np.allclose(outs[-1].stiffness, k_high)
+    # Kept; the rotational part lifted to the fault stop's brake stiffness, 30 Nm/rad.
+    assert np.allclose(outs[-1].stiffness, np.maximum(k_high, STOP_STIFFNESS))
 
 
 def test_workspace_clamp_and_speed_limit():
@@ -426,7 +427,7 @@ def test_a_fault_stops_a_lagging_robot_where_it_is_but_teleop_off_holds_the_comm
 STOP_STIFFNESS = np.array([1000.0] * 3 + [30.0] * 3)  # the config's fault_stop_stiffness_*
 
 
-def test_a_dead_node_while_following_brakes_stiffly_and_the_robot_stays_at_rest_as_k_returns():
+def test_a_dead_node_while_following_brakes_stiffly_until_the_operator_re_engages():
     core = make_core(pose_timeout=0.1)
     load = np.array([0.0, 0.0, -3.0])  # a carried 0.3 kg peg
     outs = []
@@ -437,10 +438,7 @@ def test_a_dead_node_while_following_brakes_stiffly_and_the_robot_stays_at_rest_
         if not 0.5 <= t < 0.9:  # the tracker is dead for 0.4 s
             core.on_tracking(t, True)
             core.on_interface_pose(t, hand_at(0.1 * t))
-        # A robot at rest where its target and the load balance (hence 1 mm at 3000 N/m).
-        k = outs[-1].stiffness[:3] if outs else np.full(3, 3000.0)
-        at = outs[-1].pose.position + load / k if outs else ROBOT0.position
-        core.on_robot_pose(t, Pose(at, ROBOT0.rotation))
+        core.on_robot_pose(t, outs[-1].pose if outs else ROBOT0)
         core.on_wrench(t, load)
         outs.append(core.step(t))
     stops = [i for i, o in enumerate(outs) if o.stop]
@@ -448,22 +446,23 @@ def test_a_dead_node_while_following_brakes_stiffly_and_the_robot_stays_at_rest_
     assert stops == [first], "one stop per fault hold"
     assert outs[first].reason == "interface pose stale" and not outs[first - 1].holding
     assert np.allclose(outs[first - 1].stiffness, [150.0] * 3 + [10.0] * 3)
-    assert np.allclose(outs[first].stiffness, STOP_STIFFNESS)
-    # Then back to the FSRs' at the rate limits (3000 N/m/s, 100 Nm/rad/s: no step) ...
-    k = np.array([o.stiffness for o in outs[first:]])
-    assert np.all(np.diff(k, axis=0) <= 1e-9)
-    assert np.all(np.diff(k[:, 0]) >= -3000.0 * 0.01 - 1e-9)
-    assert np.allclose(outs[first + 40].stiffness, [150.0] * 3 + [10.0] * 3)
-    # ... while the hold target moves with it, so the loaded robot stays at rest.
-    rest = outs[first].pose.position + load / outs[first].stiffness[:3]
+    # Stopped where the robot was, the load's deflection taken at the brake stiffness.
+    expected = outs[first - 1].pose.position - load / 1000.0
+    assert np.allclose(outs[first].pose.position, expected, atol=1e-9)
+    # Stiff and overdamped, the command still, through the stale input, the re-engage request and
+    # teleop off, until the operator engages again at 2.2 s.
     for o in outs[first:220]:
         assert o.holding
-        assert np.allclose(o.pose.position + load / o.stiffness[:3], rest, atol=1e-9)
-    # Braking damping (ratio 3) until the operator re-engages, then the operator's 0.707.
-    assert np.allclose(damping_ratio(outs[205].stiffness, outs[205].damping), 3.0)
-    assert outs[205].reason == "teleop off"
-    assert not outs[230].holding
-    assert np.allclose(damping_ratio(outs[230].stiffness, outs[230].damping), 0.707)
+        assert np.allclose(o.stiffness, STOP_STIFFNESS)
+        assert np.allclose(damping_ratio(o.stiffness, o.damping), 3.0)
+        assert np.allclose(o.pose.position, expected, atol=1e-9)
+    assert outs[205].reason == "teleop off" and not outs[220].holding
+    # Then back to the operator's: damping ratio 0.707, stiffness at its rate limits (no step).
+    assert np.allclose(damping_ratio(outs[221].stiffness, outs[221].damping), 0.707)
+    k = np.array([o.stiffness for o in outs[219:]])
+    assert np.all(np.diff(k, axis=0) <= 1e-9)
+    assert np.all(np.diff(k[:, 0]) >= -3000.0 * 0.01 - 1e-9)
+    assert np.allclose(outs[-1].stiffness, [150.0] * 3 + [10.0] * 3)
 
 
 def test_tracking_lost_while_following_stops_without_braking():

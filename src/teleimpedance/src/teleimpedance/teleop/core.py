@@ -19,19 +19,18 @@ Maths (DESIGN.md 4-6):
   lost. Teleop off (the operator's clutch) holds the last command, so the command never jumps.
   A fault (disconnected, stale, lost) stops the robot where it is: the hold pose becomes the
   measured pose shifted by the static deflection the external force causes at the current
-  stiffness, ``p_hold = p_rest - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
+  stiffness, ``p_hold = p_ee - F_ext / k`` (bounded by ``fault_hold_max_offset``), so a robot
   that lags behind a moving command stops instead of running on to it, and a carried load or
   a contact does not make it sag or jump. The command goes there at once (it moves back to
   where the robot is, so the robot brakes instead of running on), and when the robot was
   following, that first command is flagged :attr:`TeleopOutput.stop`: the robot side applies
   it at once, without its target filter. When a node or the link died (the latching faults)
-  the stop also brakes stiffly: the stiffness is lifted at once to at least
-  ``fault_stop_stiffness_*`` and the damping ratio is ``fault_stop_damping_ratio`` until the
-  operator re-engages; the stiffness returns to the FSRs' at its rate limit, and the hold
-  target moves with it (``p_rest - F_ext / k(t)``) so the robot stays at rest. Each transition
-  between holding (with its reason) and
-  running is reported once in :attr:`TeleopOutput.events`. The target position is clamped to a
-  workspace box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
+  the stop also brakes stiffly: from the stop until the operator re-engages the stiffness is
+  at least ``fault_stop_stiffness_*`` (the deflection above computed with it) and the damping
+  ratio ``fault_stop_damping_ratio``; after the re-engage the stiffness returns to the FSRs'
+  at its rate limit. Each transition between holding (with its reason) and running is
+  reported once in :attr:`TeleopOutput.events`. The target position is clamped to a workspace
+  box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
 
 Times are arguments (seconds, any monotonic clock: the node passes ROS time).
 """
@@ -169,9 +168,8 @@ class TeleopCore:
         self._t_robot = -math.inf
         self._force = np.zeros(3)
         self._in_fault = False
-        # From a fault's stop until the next engage: the robot's rest pose and the force on it.
-        self._rest: tuple[Pose, np.ndarray] | None = None
-        self._braking = False  # a node or the link died while following: brake stiffly
+        self._fault_hold: Pose | None = None
+        self._braking = False  # a node or the link died while following: stiff until re-engaged
         self._stop_stiffness = np.array(
             [min(config.fault_stop_stiffness_translational, config.fsr_translational.k_max)] * 3
             + [min(config.fault_stop_stiffness_rotational, config.fsr_rotational.k_max)] * 3
@@ -307,22 +305,15 @@ class TeleopCore:
             self._command.position + delta, Rotation.from_rotvec(rel) * self._command.rotation
         )
 
-    def _rest_now(self, t: float) -> tuple[Pose, np.ndarray] | None:
-        """Where a fault stops the robot: its measured pose and the external force on it then
-        (None when the measured pose is too old to use)."""
-        if self._robot is None or t - self._t_robot > self.config.robot_timeout:
-            return None
-        return self._robot, self._force.copy()
-
-    def _held_at_rest(self, stiffness: np.ndarray) -> Pose:
-        """The hold target that keeps the robot at rest under the stop's external force: the
-        rest pose minus the static deflection ``F_ext / k`` at this stiffness."""
-        assert self._rest is not None
+    def _stop_pose(self, t: float, stiffness: np.ndarray) -> Pose:
+        """Where to hold after a fault: the measured pose minus the static deflection."""
+        assert self._command is not None
         c = self.config
-        rest, force = self._rest
+        if self._robot is None or t - self._t_robot > c.robot_timeout:
+            return self._command
         k = np.maximum(stiffness[:3], 1e-6)
-        offset = np.clip(-force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
-        return Pose(rest.position + offset, rest.rotation)
+        offset = np.clip(-self._force / k, -c.fault_hold_max_offset, c.fault_hold_max_offset)
+        return Pose(self._robot.position + offset, self._robot.rotation)
 
     # ------------------------------------------------------------------ step
     def step(self, t: float) -> TeleopOutput | None:
@@ -367,25 +358,25 @@ class TeleopCore:
         dt = max(0.0, t - self._t_command)
         damping_ratio = c.damping_ratio
         stop = False
-        if reason in FAULTS and not self._in_fault:
-            # The fault begins: stop where the robot is. While following, the robot side applies
-            # this first command at once; after a node or the link died, also brake stiffly.
+        begins = reason in FAULTS and not self._in_fault
+        if begins:
+            # Following when the fault came: the robot side applies this first command at once.
+            # After a node or the link died, also brake stiffly.
             stop = self._engaged
-            if stop and reason in LATCHING_FAULTS:
-                stiffness = self._shaper.raise_to(self._stop_stiffness)
-                self._braking = True
-            self._rest = self._rest_now(t)
-        self._in_fault = reason in FAULTS
+            self._braking = self._braking or (stop and reason in LATCHING_FAULTS)
         if self._braking:
+            # Stiff until the operator re-engages: a held robot stays put whatever its load does.
+            stiffness = self._shaper.raise_to(self._stop_stiffness)
             damping_ratio = c.fault_stop_damping_ratio
+        if begins:
+            self._fault_hold = self._stop_pose(t, stiffness)
+        self._in_fault = reason in FAULTS
         if reason:
             self._engaged = False
-            # Held at rest, the target follows the stiffness (braking, then back to the FSRs'
-            # at the rate limit) so the robot stays put; a plain clutch hold keeps the command.
-            target = self._command if self._rest is None else self._held_at_rest(stiffness)
+            assert self._fault_hold is not None or reason not in FAULTS
+            target = self._fault_hold if reason in FAULTS else self._command
         else:
             assert self._hand is not None
-            self._rest = None
             self._braking = False
             if not self._engaged:
                 self._hand0 = self._hand
