@@ -60,7 +60,17 @@ class IdealWorld:
         )
 
 
-def run(seed: int, peg=(0.5, -0.2), peg_yaw=0.0, hole=(0.5, 0.2), hole_yaw=0.0, noise=0.0):
+def run(
+    seed: int,
+    peg=(0.5, -0.2),
+    peg_yaw=0.0,
+    hole=(0.5, 0.2),
+    hole_yaw=0.0,
+    noise=0.0,
+    restart_in: str = "",
+):
+    """One closed-loop demo; ``restart_in``: replace the expert by a new one (its node respawned)
+    when it first reaches that phase."""
     rng = np.random.default_rng(seed + 100)
     tcfg = TeleopConfig()
     teleop = TeleopCore(tcfg)
@@ -74,6 +84,10 @@ def run(seed: int, peg=(0.5, -0.2), peg_yaw=0.0, hole=(0.5, 0.2), hole_yaw=0.0, 
     t = 0.0
     while t < 120.0 and not op.done:
         act = op.step(world.observe(t))
+        if restart_in and act.phase == restart_in:
+            restart_in = ""
+            op = ScriptedOperator(op.config)
+            act = op.step(world.observe(t))
         hand = Pose(act.hand.position + rng.normal(0, noise, 3), act.hand.rotation)
         teleop.on_robot_pose(t, world.ee)
         teleop.on_interface_state(t, act.interface_input())
@@ -119,6 +133,15 @@ def test_seeded_variations_with_rotated_objects_and_tracking_noise(seed):
     )
     assert op.done, op.log
     assert world.depth() >= 0.1, op.log
+
+
+def test_an_expert_restarted_while_carrying_keeps_the_peg_and_still_inserts():
+    op, world, phases, _k, _t = run(seed=0, restart_in="carry")
+    assert any("already in the hand" in line for line in op.log), op.log
+    # The new expert waited, kept the gripper closed (the peg never dropped) and went on carrying.
+    order = [p for i, p in enumerate(phases) if i == 0 or phases[i - 1] != p]
+    assert order == ["wait", "reach", "wait", "carry", "align", "insert", "done"], order
+    assert op.done and world.depth() >= 0.1, op.log
 
 
 def test_variations_differ_between_seeds():

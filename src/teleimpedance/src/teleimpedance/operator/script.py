@@ -448,7 +448,10 @@ class ScriptedOperator:
             return "start"
         return self._stages[self._index].name if self._index < len(self._stages) else "done"
 
-    def _action(self, hand: Pose, stage: _Stage | None, teleop: bool, phase: str) -> OperatorAction:
+    def _action(
+        self, hand: Pose, stage: _Stage | None, teleop: bool, phase: str, gripper: bool = False
+    ) -> OperatorAction:
+        """What the expert does; ``gripper`` is the gripper toggle outside the stages."""
         c = self.config
         fsr = stage.fsr if stage is not None else (False, False)
         return OperatorAction(
@@ -457,7 +460,7 @@ class ScriptedOperator:
             fsr_rotational=c.fsr_high if fsr[1] else c.fsr_low,
             scaling=c.scaling_slider,
             teleop_enabled=teleop,
-            gripper_closed=stage.gripper if stage is not None else False,
+            gripper_closed=stage.gripper if stage is not None else gripper,
             phase=phase,
             stage=self.stage,
             done=self._done,
@@ -504,10 +507,16 @@ class ScriptedOperator:
         self._t_last = obs.t
         ready = obs.ee is not None and obs.peg is not None and obs.hole is not None
         if self._clutch is None:
+            # A script restarted while the robot holds the peg (its node respawned) keeps the
+            # gripper closed and goes on from the lift, as a person would.
+            in_hand = obs.task is not None and obs.task.peg_grasped
             # Hand still in front of the camera until the scene is seen and the tracker has locked.
             if not ready or obs.t - self._t0 < c.start_delay:
-                return self._action(self._hand_start, None, False, "wait")
+                return self._action(self._hand_start, None, False, "wait", gripper=in_hand)
             assert obs.ee is not None
+            if in_hand:
+                self._index = next(i for i, st in enumerate(self._stages) if st.name == "lift")
+                self.log.append(f"{obs.t:.2f} the peg is already in the hand: from the lift on")
             self._clutch = _Clutch(self._hand_start, obs.ee)
             self._ref_pos = obs.ee.position.copy()
             self._ref_yaw = hand_yaw(obs.ee.rotation)
