@@ -465,6 +465,20 @@ def test_a_dead_node_while_following_brakes_stiffly_until_the_operator_re_engage
     assert np.allclose(outs[-1].stiffness, [150.0] * 3 + [10.0] * 3)
 
 
+@pytest.mark.parametrize(
+    "source, reason",
+    [("interface/pose", "interface pose stale"), ("interface/state", "interface state stale")],
+)
+def test_a_lost_publisher_makes_its_input_stale_at_once(source, reason):
+    core = make_core()
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
+    core.on_source_lost(0.3, source)
+    out = core.step(0.301)  # long before the 0.3 s / 0.4 s timeouts
+    assert out.reason == reason and out.stop
+    with pytest.raises(ValueError, match="unknown input"):
+        core.on_source_lost(0.3, "robot/ee_pose")
+
+
 def test_tracking_lost_while_following_stops_without_braking():
     core = make_core()
     run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())

@@ -61,6 +61,7 @@ class TeleopNode:
     Subscribed topics:
         interface/pose (geometry_msgs/PoseStamped): the handle in human_world.
         interface/state (teleimpedance_msgs/InterfaceState): FSRs, slider, buttons.
+            (Either one's last publisher gone, i.e. its node died: that input is stale at once.)
         interface/tracking (teleimpedance_msgs/TrackingStatus): valid=false holds at once.
         interface/connected (std_msgs/Bool): false holds.
         robot/ee_pose (geometry_msgs/PoseStamped): initial hold pose.
@@ -122,12 +123,17 @@ class TeleopNode:
         self.cmd_msg = ImpedanceCommand()
         self.cmd_msg.header.frame_id = self.base_frame
 
-        rospy.Subscriber(
-            "interface/pose", PoseStamped, self.on_pose, queue_size=2, tcp_nodelay=True
-        )
-        rospy.Subscriber(
-            "interface/state", InterfaceState, self.on_state, queue_size=2, tcp_nodelay=True
-        )
+        # The two inputs a node's death cuts: when the last publisher's connection closes, the
+        # input is stale at once (the watchdog looks at 50 Hz), not after its timeout.
+        self.sources = {
+            "interface/pose": rospy.Subscriber(
+                "interface/pose", PoseStamped, self.on_pose, queue_size=2, tcp_nodelay=True
+            ),
+            "interface/state": rospy.Subscriber(
+                "interface/state", InterfaceState, self.on_state, queue_size=2, tcp_nodelay=True
+            ),
+        }
+        self.source_connected = dict.fromkeys(self.sources, False)
         rospy.Subscriber("interface/tracking", TrackingStatus, self.on_tracking, queue_size=2)
         rospy.Subscriber("interface/connected", Bool, self.on_connected, queue_size=2)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
@@ -207,6 +213,13 @@ class TeleopNode:
     def on_timer(self, _event: Any) -> None:
         with self.lock:
             t = rospy.get_time()
+            for topic, sub in self.sources.items():
+                connected = sub.get_num_connections() > 0
+                if self.source_connected[topic] and not connected:
+                    rospy.logwarn(f"teleop: the publisher of {topic} is gone (its node died?)")
+                    self.core.on_source_lost(t, topic)
+                    self.step(t)
+                self.source_connected[topic] = connected
             if t - self.last_publish >= 0.9 * self.watchdog_period or t < self.last_publish:
                 self.step(t)
 

@@ -215,6 +215,16 @@ class TeleopCore:
         """The bridge's view of the device connection."""
         self._connected = bool(connected)
 
+    def on_source_lost(self, t: float, source: str) -> None:
+        """The node behind an input is gone (its publisher's connection closed): the input is
+        stale now, not only after its timeout. ``source``: "interface/pose" or "interface/state"."""
+        if source == "interface/pose":
+            self._t_hand = -math.inf
+        elif source == "interface/state":
+            self._t_state = -math.inf
+        else:
+            raise ValueError(f"unknown input {source!r}")
+
     def on_robot_pose(self, t: float, pose: Pose) -> None:
         """The measured end-effector pose (initialises the hold before the first command)."""
         self._robot = pose
