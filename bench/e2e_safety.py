@@ -120,11 +120,9 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
         after = ee_hold[None]
     # Settled: from 1 s after the hold; not measured when the node came back sooner (respawn).
     settled = probe.window(probe.ee, t_hold + 1.0, t_end)
-    # The command from 0.5 s into the hold: before that the brake's stiffness returns to the
-    # operator's (0.3 s) and the hold target moves with it, keeping a loaded robot at rest.
-    cmds = probe.window(probe.cmd, t_hold + min(0.5, (t_end - t_hold) / 2), t_end)
+    cmds = probe.window(probe.cmd, t_hold + min(0.2, (t_end - t_hold) / 2), t_end)
     if len(cmds) < 1:
-        cmds = probe.window(probe.cmd, t_hold, max(t_end, t_hold + 0.5))
+        cmds = probe.window(probe.cmd, t_hold, max(t_end, t_hold + 0.2))
     ee_cut = probe.last_before(probe.ee, t_cut)
     return {
         "detection_delay": float(t_hold - t_cut),

@@ -487,6 +487,18 @@ def test_tracking_lost_while_following_stops_without_braking():
     assert np.allclose(out.stiffness, [150.0] * 3 + [10.0] * 3)
     assert np.allclose(damping_ratio(out.stiffness, out.damping), 0.707)
     assert not feed(core, 0.32, hand_at(0.032), state(), tracking=False).stop
+    # The operator's stiffness rises while held ...
+    core = make_core(stiffness_rate_translational=1e6)
+    run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state(fsr_t=2000))
+    k_stop = feed(core, 0.31, hand_at(0.031), state(fsr_t=2000), tracking=False).stiffness
+    out = feed(core, 0.32, hand_at(0.032), state(fsr_t=4095), tracking=False)
+    assert out.stiffness[0] > k_stop[0]
+    # ... but does not fall below the stop's until it follows again (the clutch hold included).
+    for i in range(3, 30):
+        out = feed(core, 0.3 + 0.01 * i, hand_at(0.03), state(teleop=False, fsr_t=0), False)
+        assert out.stiffness[0] >= k_stop[0]
+    assert not feed(core, 0.6, hand_at(0.03), state(fsr_t=0)).holding
+    assert feed(core, 0.61, hand_at(0.03), state(fsr_t=0)).stiffness[0] == pytest.approx(150.0)
 
 
 def test_a_fault_during_a_clutch_hold_does_not_brake_and_zero_keeps_the_operators_stiffness():

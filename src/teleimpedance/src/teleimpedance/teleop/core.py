@@ -27,8 +27,9 @@ Maths (DESIGN.md 4-6):
   it at once, without its target filter. When a node or the link died (the latching faults)
   the stop also brakes stiffly: from the stop until the operator re-engages the stiffness is
   at least ``fault_stop_stiffness_*`` (the deflection above computed with it) and the damping
-  ratio ``fault_stop_damping_ratio``; after the re-engage the stiffness returns to the FSRs'
-  at its rate limit. Each transition between holding (with its reason) and running is
+  ratio ``fault_stop_damping_ratio``. Any fault hold keeps at least the stiffness it stopped
+  with until the operator engages again (a softer spring would let a loaded robot sag or
+  rise); then the stiffness returns to the FSRs' at its rate limit. Each transition between holding (with its reason) and running is
   reported once in :attr:`TeleopOutput.events`. The target position is clamped to a workspace
   box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
 
@@ -170,6 +171,7 @@ class TeleopCore:
         self._in_fault = False
         self._fault_hold: Pose | None = None
         self._braking = False  # a node or the link died while following: stiff until re-engaged
+        self._hold_stiffness: np.ndarray | None = None  # the least stiffness until re-engaged
         self._stop_stiffness = np.array(
             [min(config.fault_stop_stiffness_translational, config.fsr_translational.k_max)] * 3
             + [min(config.fault_stop_stiffness_rotational, config.fsr_rotational.k_max)] * 3
@@ -374,9 +376,15 @@ class TeleopCore:
             # After a node or the link died, also brake stiffly.
             stop = self._engaged
             self._braking = self._braking or (stop and reason in LATCHING_FAULTS)
+            floor = self._stop_stiffness if self._braking else stiffness
+            if self._hold_stiffness is not None:
+                floor = np.maximum(floor, self._hold_stiffness)
+            self._hold_stiffness = floor
+        if self._hold_stiffness is not None:
+            # Until the operator engages again the stiffness does not fall below the stop's: the
+            # held robot stays put whatever its load (a softer spring would let it sag or rise).
+            stiffness = self._shaper.raise_to(self._hold_stiffness)
         if self._braking:
-            # Stiff until the operator re-engages: a held robot stays put whatever its load does.
-            stiffness = self._shaper.raise_to(self._stop_stiffness)
             damping_ratio = c.fault_stop_damping_ratio
         if begins:
             self._fault_hold = self._stop_pose(t, stiffness)
@@ -388,6 +396,7 @@ class TeleopCore:
         else:
             assert self._hand is not None
             self._braking = False
+            self._hold_stiffness = None
             if not self._engaged:
                 self._hand0 = self._hand
                 self._anchor = self._command
