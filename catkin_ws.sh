@@ -166,9 +166,28 @@ ensure_ready() {
   cmd_build
 }
 
+install_test_sshd() {
+  # tests/test_two_machines.py runs its own sshd in a network namespace. Installed only where no
+  # init system would start the package's service on port 22 (containers, CI); elsewhere that
+  # test is skipped unless openssh-server is there already.
+  apt_installed openssh-server && return 0
+  if [ -d /run/systemd/system ]; then
+    log "openssh-server not installed: tests/test_two_machines.py will be skipped"
+    return 0
+  fi
+  log "installing openssh-server for tests/test_two_machines.py (no init system: nothing starts)"
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
+    openssh-server || {
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get update -q
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
+      openssh-server
+  }
+}
+
 cmd_test_ready() {
   cmd_setup
   cmd_setup_learn
+  install_test_sshd
   cmd_build
 }
 
@@ -207,6 +226,44 @@ cmd_demo() {
   exec python -m teleimpedance.demo "$@"
 }
 
+is_loopback() { case "$1" in "" | localhost | 127.*) return 0 ;; *) return 1 ;; esac; }
+
+two_machine_env() {
+  # operator_address:=A robot_address:=B (launch/machines.launch): this host is A. The master and
+  # the nodes started here must be reachable from B, so ROS_MASTER_URI and ROS_IP (or
+  # ROS_HOSTNAME) point at A unless they already name a reachable host.
+  local arg operator="" robot="" port="" previous=""
+  for arg in "$@"; do
+    case "$arg" in
+      operator_address:=*) operator="${arg#operator_address:=}" ;;
+      robot_address:=*) robot="${arg#robot_address:=}" ;;
+      --port=*) port="${arg#--port=}" ;;
+    esac
+    case "$previous" in -p | --port) port="$arg" ;; esac
+    previous="$arg"
+  done
+  is_loopback "$robot" && is_loopback "$operator" && return 0
+  if is_loopback "$operator"; then
+    log "robot_address:=$robot is another host: also give operator_address:=<this host's address as $robot reaches it>"
+    exit 2
+  fi
+  local uri="${ROS_MASTER_URI:-http://localhost:11311}" host
+  host="${uri#*://}"; host="${host%%[:/]*}"
+  if is_loopback "$host"; then
+    export ROS_MASTER_URI="${uri%%://*}://$operator${uri#*://$host}"
+  fi
+  # roslaunch -p PORT starts the master there: the remote side must look there too.
+  [ -z "$port" ] || export ROS_MASTER_URI="${ROS_MASTER_URI%%://*}://$operator:$port"
+
+  if [ -z "${ROS_IP:-}" ] && [ -z "${ROS_HOSTNAME:-}" ]; then
+    case "$operator" in
+      *[!0-9.]*) export ROS_HOSTNAME="$operator" ;;
+      *) export ROS_IP="$operator" ;;
+    esac
+  fi
+  log "two machines: ROS_MASTER_URI=$ROS_MASTER_URI ROS_IP=${ROS_IP:-} ROS_HOSTNAME=${ROS_HOSTNAME:-}"
+}
+
 cmd_launch() {
   [ $# -ge 1 ] || { log "usage: $0 launch NAME [ARGS...]"; exit 2; }
   local name="$1"; shift
@@ -214,6 +271,7 @@ cmd_launch() {
   [ -f "$file" ] || { log "no such launch file: launch/$name.launch"; exit 2; }
   ensure_ready
   source_workspace
+  two_machine_env "$@"
   exec roslaunch "$file" "$@"
 }
 
@@ -276,9 +334,11 @@ usage: ./catkin_ws.sh COMMAND [ARGS...]
   setup-learn        the learning venv .venv-learn (robomimic, LeRobot, torch) from
                      requirements-learn.txt; run by test, so CI loads the datasets for real
   test [ARGS]        setup + setup-learn + build when needed, ruff, the whole pytest suite
+                     (in a container or CI also installs openssh-server for the two-machine test)
   demo [ARGS]        the scripted, headless end-to-end demonstration (demo --help: its options)
   launch NAME [ARGS] roslaunch launch/NAME.launch (sim, real) with the workspace sourced;
-                     launch NAME --ros-args lists its arguments
+                     launch NAME --ros-args lists its arguments; with operator_address:=A
+                     robot_address:=B it points ROS_MASTER_URI and ROS_IP at A (unset ones)
   check              check the built workspace: the node wrappers run the venv's python, the
                      workspace is on ROS_PACKAGE_PATH, rviz can load its SVG icons
   shell              an interactive shell with the workspace sourced

@@ -25,6 +25,19 @@
   <arg name="teleop_overlay" default="none" doc="optional YAML overriding some teleop keys, also read by the screen and the scripted operator (none: no overlay)"/>
   <arg name="operator_overlay" default="none" doc="optional YAML overriding some scripted_operator keys (none: no overlay)"/>
   <arg name="exit_when_done" default="false" doc="operator:=scripted: stop the whole launch when the script has finished"/>
+  <arg name="operator_address" default="localhost" doc="this host's address as robot_address reaches it (needed when robot_address is another host); see launch/machines.launch"/>
+  <arg name="robot_address" default="localhost" doc="host to run the simulated robot on (sim_robot, robot_state_publisher) over SSH; localhost: here"/>
+  <arg name="robot_user" default="$(optenv USER root)" doc="ssh user on robot_address"/>
+  <arg name="robot_workspace" default="$(optenv TELEIMPEDANCE_ROOT /opt/teleimpedance)" doc="this workspace's path on robot_address"/>
+  <arg name="machine_timeout" default="20.0" doc="seconds to wait for the remote roslaunch to come up"/>
+
+  <include file="$(dirname)/machines.launch">
+    <arg name="operator_address" value="$(arg operator_address)"/>
+    <arg name="robot_address" value="$(arg robot_address)"/>
+    <arg name="robot_user" value="$(arg robot_user)"/>
+    <arg name="robot_workspace" value="$(arg robot_workspace)"/>
+    <arg name="timeout" value="$(arg machine_timeout)"/>
+  </include>
 
   <param name="/use_sim_time" value="true"/>
 
@@ -34,6 +47,7 @@
     <arg name="cameras" value="$(arg cameras)"/>
     <arg name="use_sim_time" value="true"/>
     <arg name="teleop_overlay" value="$(arg teleop_overlay)"/>
+    <arg name="machine" value="robot"/>
   </include>
 
   <include file="$(find teleimpedance)/launch/tracker.launch">

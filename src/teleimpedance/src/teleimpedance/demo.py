@@ -63,12 +63,18 @@ class Watch:
 class Launch:
     """``roslaunch`` as a subprocess in its own session, with its own master port and log file."""
 
-    def __init__(self, args: list[str], env: dict[str, str], log: Path) -> None:
+    def __init__(
+        self,
+        args: list[str],
+        env: dict[str, str],
+        log: Path,
+        program: Sequence[str] = ("roslaunch",),
+    ) -> None:
         self.env = env
         self.log_path = log
         self._log = open(log, "wb")
         self.process = subprocess.Popen(
-            ["roslaunch", *args],
+            [*program, *args],
             env=env,
             stdout=self._log,
             stderr=subprocess.STDOUT,
