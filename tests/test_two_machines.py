@@ -208,7 +208,12 @@ def test_a_launching_host_that_dies_leaves_nothing_running_on_the_robot_host(rob
     # SIGKILL: roslaunch cannot shut its remote child down; the SSH session's end must.
     os.killpg(launch.process.pid, signal.SIGKILL)
     launch.process.wait(10)
-    w0 = time.monotonic()
-    while netns_commands(ns) and time.monotonic() - w0 < 30:
-        time.sleep(0.5)
-    assert netns_commands(ns) == [], "the remote roslaunch outlived the launching host"
+    try:
+        w0 = time.monotonic()
+        while netns_commands(ns) and time.monotonic() - w0 < 30:
+            time.sleep(0.5)
+        assert netns_commands(ns) == [], "the remote roslaunch outlived the launching host"
+    finally:
+        # The local nodes, orphaned by the kill (each in its own process group): their log
+        # paths are under tmp_path.
+        run("pkill", "-KILL", "-f", f"__log:={tmp_path}", check=False)
