@@ -29,9 +29,10 @@ Maths (DESIGN.md 4-6):
   at least ``fault_stop_stiffness_*`` (the deflection above computed with it) and the damping
   ratio ``fault_stop_damping_ratio``. Any fault hold keeps at least the stiffness it stopped
   with until the operator engages again (a softer spring would let a loaded robot sag or
-  rise); then the stiffness returns to the FSRs' at its rate limit. Each transition between holding (with its reason) and running is
-  reported once in :attr:`TeleopOutput.events`. The target position is clamped to a workspace
-  box, and the commanded pose moves at most ``max_speed`` / ``max_angular_speed``.
+  rise); then the stiffness returns to the FSRs' at its rate limit. Each transition between
+  holding (with its reason) and running is reported once in :attr:`TeleopOutput.events`. The
+  target position is clamped to a workspace box, and the commanded pose moves at most
+  ``max_speed`` / ``max_angular_speed``.
 
 Times are arguments (seconds, any monotonic clock: the node passes ROS time).
 """
