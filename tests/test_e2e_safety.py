@@ -37,8 +37,9 @@ def test_cutting_the_tracker_or_the_device_holds_the_robot(tmp_path):
         # back and re-engaged before that).
         if not math.isnan(fig["drift_while_holding"]):
             assert fig["drift_while_holding"] < 0.005, fig
-        # It brakes from the expert's speed: no running on to a far target, no jump.
-        assert fig["ee_travel_after_hold"] < 0.03, fig
+        # It stops from the expert's speed within the 5 mm (teleop/stop and the brake
+        # gains; measured 0.3-0.8 mm, 3-11 mm before them): no running on, no jump.
+        assert fig["ee_travel_after_hold"] < 0.005, fig
     # The camera back: teleop resumes from the held pose without a jump (1 mm).
     assert r["resume"]["resumed"]
     # The clutch takes the hand where the held command is (exact at the engaging step: the unit
