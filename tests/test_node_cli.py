@@ -146,6 +146,33 @@ def test_running_nodes_stop_on_sigterm(roscore, start_node):
         assert "Traceback" not in text, text[-2000:]
 
 
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_a_sigterm_while_the_node_registers_never_hangs_it(roscore, start_node):
+    """The signal sent the moment the node shows up at the master: rospy's own handler then ran
+    inside the main thread's call to the master and waited on that call's lock for good (9 of
+    15 teleop starts hung). ``ros.node.start_node`` shuts down from a thread instead."""
+    import rosgraph
+
+    master = rosgraph.Master("/cli_test", master_uri=roscore.uri)
+    for i in range(5):
+        proc = start_node("teleop", name=f"cli_teleop_{i}")
+
+        def registered(name: str = f"/cli_teleop_{i}") -> bool:
+            try:
+                master.lookupNode(name)
+                return True
+            except rosgraph.MasterError:
+                return False
+
+        wait_for(registered, 60, 0.01)
+        proc.process.send_signal(signal.SIGTERM)
+        proc.process.wait(10)  # TimeoutExpired: hung in the shutdown
+        text = proc.log_path.read_text(errors="replace")
+        proc.stop()
+        assert "Traceback" not in text, text[-2000:]
+
+
 def catkin_ws(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [str(ROOT / "catkin_ws.sh"), *args], capture_output=True, text=True, timeout=60

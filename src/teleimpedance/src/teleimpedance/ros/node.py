@@ -3,6 +3,13 @@
 rospy waits for a missing master inside ``init_node`` in a loop that a SIGTERM does not end (it
 only sets rospy's shutdown flag); here the wait happens before ``init_node``, under the default
 signal handling, so a node that never found its master stops on SIGTERM or Ctrl-C at once.
+
+rospy's own SIGINT/SIGTERM handler shuts the node down in the main thread, calling the master;
+a signal that arrives while the main thread is itself inside a call to the master (registering
+the node in ``init_node``, or a publisher or subscriber) then waits for a lock that thread holds,
+and the node hangs for good (seen: 9 of 15 SIGTERMs sent right after registration). So rospy's
+handlers stay off (``disable_signals``) and ours start the shutdown in a thread of its own: the
+main thread finishes its call, and ``rospy.spin`` or the node's loop ends.
 """
 
 from __future__ import annotations
@@ -10,6 +17,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -59,6 +67,19 @@ def start_node(
         wait_for_master(name)
     except KeyboardInterrupt:
         raise SystemExit(130) from None
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    rospy.init_node(name, **init_kwargs)  # type: ignore[arg-type]
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _shut_down_in_a_thread)
+    try:
+        rospy.init_node(name, disable_signals=True, **init_kwargs)  # type: ignore[arg-type]
+    except rospy.ROSInitException:
+        if rospy.is_shutdown():  # stopped while registering: nothing left to do
+            raise SystemExit(0) from None
+        raise
     return args
+
+
+def _shut_down_in_a_thread(signum: int, _frame: object) -> None:
+    """SIGINT/SIGTERM: rospy's shutdown, in a thread (never inside the main thread's own call to
+    the master, see the module's docstring)."""
+    reason = f"{signal.Signals(signum).name} received"
+    threading.Thread(target=rospy.signal_shutdown, args=(reason,), daemon=True).start()
