@@ -167,20 +167,22 @@ ensure_ready() {
 }
 
 install_test_sshd() {
-  # tests/test_two_machines.py runs its own sshd in a network namespace. Installed only where no
-  # init system would start the package's service on port 22 (containers, CI); elsewhere that
-  # test is skipped unless openssh-server is there already.
-  apt_installed openssh-server && return 0
+  # tests/test_two_machines.py runs its own sshd in a network namespace (ip netns). Installed
+  # only where no init system would start the package's service on port 22 (containers, CI);
+  # elsewhere that test is skipped unless openssh-server is there already.
+  local missing=() pkg
+  for pkg in openssh-server iproute2; do apt_installed "$pkg" || missing+=("$pkg"); done
+  [ ${#missing[@]} -eq 0 ] && return 0
   if [ -d /run/systemd/system ]; then
-    log "openssh-server not installed: tests/test_two_machines.py will be skipped"
+    log "not installed: ${missing[*]}: tests/test_two_machines.py will be skipped"
     return 0
   fi
-  log "installing openssh-server for tests/test_two_machines.py (no init system: nothing starts)"
+  log "installing ${missing[*]} for tests/test_two_machines.py (no init system: nothing starts)"
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
-    openssh-server || {
+    "${missing[@]}" || {
     as_root env DEBIAN_FRONTEND=noninteractive apt-get update -q
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends \
-      openssh-server
+      "${missing[@]}"
   }
 }
 
@@ -334,7 +336,7 @@ usage: ./catkin_ws.sh COMMAND [ARGS...]
   setup-learn        the learning venv .venv-learn (robomimic, LeRobot, torch) from
                      requirements-learn.txt; run by test, so CI loads the datasets for real
   test [ARGS]        setup + setup-learn + build when needed, ruff, the whole pytest suite
-                     (in a container or CI also installs openssh-server for the two-machine test)
+                     (in a container or CI also installs openssh-server and iproute2 for the two-machine test)
   demo [ARGS]        the scripted, headless end-to-end demonstration (demo --help: its options)
   launch NAME [ARGS] roslaunch launch/NAME.launch (sim, real) with the workspace sourced;
                      launch NAME --ros-args lists its arguments; with operator_address:=A
