@@ -3,7 +3,7 @@
 pair, with its own sshd; roslaunch starts ``sim_robot`` there through ``launch/machines.launch``
 and ``launch/env_loader.sh``, with nothing but the two addresses on the command line.
 
-Needs root (network namespaces), ``ip`` and ``/usr/sbin/sshd`` (``./catkin_ws.sh test`` installs
+Needs root (network namespaces), ``ip`` and ``/usr/sbin/sshd`` (``./catkin_ws.sh test`` installs iproute2 and
 openssh-server); skipped otherwise."""
 
 from __future__ import annotations
