@@ -8,8 +8,9 @@ rospy's own SIGINT/SIGTERM handler shuts the node down in the main thread, calli
 a signal that arrives while the main thread is itself inside a call to the master (registering
 the node in ``init_node``, or a publisher or subscriber) then waits for a lock that thread holds,
 and the node hangs for good (seen: 9 of 15 SIGTERMs sent right after registration). So rospy's
-handlers stay off (``disable_signals``) and ours start the shutdown in a thread of its own: the
-main thread finishes its call, and ``rospy.spin`` or the node's loop ends.
+handlers stay off (``disable_signals``): during ``init_node`` a signal is noted and acted on once
+it returns; after it, ours start the shutdown in a thread of its own, so the main thread
+finishes its call and ``rospy.spin`` or the node's loop ends.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import rospy
 from teleimpedance.nodecli import parse_node_args
 
 MASTER_POLL_S = 0.5
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def wait_for_master(name: str) -> None:
@@ -67,14 +69,17 @@ def start_node(
         wait_for_master(name)
     except KeyboardInterrupt:
         raise SystemExit(130) from None
-    for signum in (signal.SIGINT, signal.SIGTERM):
+    # During init_node a signal is only noted: rospy's own threads are still starting, and one
+    # shut down before it runs (its TCPROS server) would die with a traceback.
+    pending: list[int] = []
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, lambda signum, _frame: pending.append(signum))
+    rospy.init_node(name, disable_signals=True, **init_kwargs)  # type: ignore[arg-type]
+    for signum in STOP_SIGNALS:
         signal.signal(signum, _shut_down_in_a_thread)
-    try:
-        rospy.init_node(name, disable_signals=True, **init_kwargs)  # type: ignore[arg-type]
-    except rospy.ROSInitException:
-        if rospy.is_shutdown():  # stopped while registering: nothing left to do
-            raise SystemExit(0) from None
-        raise
+    if pending:
+        rospy.signal_shutdown(f"{signal.Signals(pending[0]).name} received while starting")
+        raise SystemExit(0)
     return args
 
 
