@@ -97,9 +97,15 @@ def robot_host(tmp_path):
     (home / ".ssh" / "config").write_text(f"Host {robot}\n  IdentityFile {keys / 'client'}\n")
     Path("/run/sshd").mkdir(exist_ok=True)  # sshd's privilege separation directory
 
-    run("ip", "netns", "add", ns)
+    made = run("ip", "netns", "add", ns, check=False)
+    if made.returncode != 0:
+        pytest.skip(f"no network namespaces here: {made.stderr.strip()}")
     sshd = None
     try:
+        # A chroot, or a container without the mount privilege, cannot enter one.
+        entered = run("ip", "netns", "exec", ns, "true", check=False)
+        if entered.returncode != 0:
+            pytest.skip(f"cannot enter a network namespace here: {entered.stderr.strip()}")
         run("ip", "link", "add", f"{tag}a", "type", "veth", "peer", "name", f"{tag}b")
         run("ip", "link", "set", f"{tag}b", "netns", ns)
         run("ip", "addr", "add", f"{operator}/24", "dev", f"{tag}a")
