@@ -228,13 +228,14 @@ cmd_demo() {
   exec python -m teleimpedance.demo "$@"
 }
 
-is_loopback() { case "$1" in "" | localhost | 127.*) return 0 ;; *) return 1 ;; esac; }
-
 two_machine_env() {
   # operator_address:=A robot_address:=B (launch/machines.launch): this host is A. The master and
   # the nodes started here must be reachable from B, so ROS_MASTER_URI and ROS_IP (or
   # ROS_HOSTNAME) point at A unless they already name a reachable host.
   local arg operator="" robot="" port="" previous=""
+  # is_loopback, ros_master_on, ros_own_address: shared with launch/env_loader.sh.
+  # shellcheck source=launch/ros_address.sh
+  . "$ROOT/launch/ros_address.sh"
   for arg in "$@"; do
     case "$arg" in
       operator_address:=*) operator="${arg#operator_address:=}" ;;
@@ -249,20 +250,10 @@ two_machine_env() {
     log "robot_address:=$robot is another host: also give operator_address:=<this host's address as $robot reaches it>"
     exit 2
   fi
-  local uri="${ROS_MASTER_URI:-http://localhost:11311}" host
-  host="${uri#*://}"; host="${host%%[:/]*}"
-  if is_loopback "$host"; then
-    export ROS_MASTER_URI="${uri%%://*}://$operator${uri#*://$host}"
-  fi
+  ros_master_on "$operator"
   # roslaunch -p PORT starts the master there: the remote side must look there too.
   [ -z "$port" ] || export ROS_MASTER_URI="${ROS_MASTER_URI%%://*}://$operator:$port"
-
-  if [ -z "${ROS_IP:-}" ] && [ -z "${ROS_HOSTNAME:-}" ]; then
-    case "$operator" in
-      *[!0-9.]*) export ROS_HOSTNAME="$operator" ;;
-      *) export ROS_IP="$operator" ;;
-    esac
-  fi
+  ros_own_address "$operator"
   log "two machines: ROS_MASTER_URI=$ROS_MASTER_URI ROS_IP=${ROS_IP:-} ROS_HOSTNAME=${ROS_HOSTNAME:-}"
 }
 

@@ -89,11 +89,7 @@ class Probe:
         with self.lock:
             times = np.array([s for s, _ in series])
             values = np.array([v for _, v in series])
-        k = int(np.searchsorted(times, t))
-        if k == 0 or k == len(times):
-            return values[min(k, len(times) - 1)]
-        w = (t - times[k - 1]) / max(times[k] - times[k - 1], 1e-12)
-        return values[k - 1] + w * (values[k] - values[k - 1])
+        return np.array([np.interp(t, times, column) for column in values.T])
 
     def holding_reasons(self, t0: float, t1: float) -> list[str]:
         with self.lock:

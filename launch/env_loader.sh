@@ -30,18 +30,13 @@ while [ $# -gt 0 ]; do
 done
 [ $# -gt 0 ] || { echo "env_loader.sh: no command to run" >&2; exit 2; }
 
-if [ -n "$master_host" ]; then
-  master="$(printf '%s' "$master" |
-    sed -E "s#^(https?://)(localhost|127\.[0-9.]+)(:|/|\$)#\1${master_host}\3#")"
-fi
-export ROS_MASTER_URI="$master"
-case "$address" in
-  "" | localhost | 127.*) ;;
-  *[!0-9.]*) [ -n "${ROS_IP:-}" ] || export ROS_HOSTNAME="${ROS_HOSTNAME:-$address}" ;;
-  *) [ -n "${ROS_HOSTNAME:-}" ] || export ROS_IP="${ROS_IP:-$address}" ;;
-esac
-
 workspace="$(cd "$(dirname "$0")/.." && pwd)"
+# shellcheck source=launch/ros_address.sh
+. "$workspace/launch/ros_address.sh"
+export ROS_MASTER_URI="$master"
+[ -z "$master_host" ] || ros_master_on "$master_host"
+ros_own_address "$address"
+
 if [ ! -f "$workspace/devel/setup.sh" ]; then
   echo "env_loader.sh: $workspace is not built (run ./catkin_ws.sh build there)" >&2
   exit 1

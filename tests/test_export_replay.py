@@ -34,7 +34,7 @@ def record_closed_loop(bag: Path) -> bool:
     log: list[tuple[str, float, dict]] = []
 
     class LoggingSim(sim_robot.SimRobot):
-        def set_command(self, position, quaternion, stiffness, damping):
+        def set_command(self, position, quaternion, stiffness, damping, immediate=False):
             p, q = self.ee_pose()
             (pp, pq), (hp, hq) = self.object_poses()
             ts = self.task_state()
@@ -43,7 +43,7 @@ def record_closed_loop(bag: Path) -> bool:
                                           peg=(pp, pq), hole=(hp, hq), task=ts))
             )  # fmt: skip
             log.append(("cmd", self.time, dict(p=position, q=quaternion, k=stiffness, d=damping)))
-            return super().set_command(position, quaternion, stiffness, damping)
+            return super().set_command(position, quaternion, stiffness, damping, immediate)
 
         def set_gripper(self, closed, width=0.08, force=0.0):
             log.append(("grip", self.time, dict(closed=closed, width=width, force=force)))

@@ -253,8 +253,8 @@ def test_watchdog_holds_when_commands_stop(config):
 
 def test_a_stop_brakes_from_where_the_hand_is_without_the_filters_glide(config):
     """teleop's fault stop: the robot moves at 0.1 m/s under 150 N/m, then the command is the
-    measured pose at the brake gains (1000 N/m, damping ratio 3). Given with ``stop`` the
-    target and gains skip the controller's filters; as an ordinary command they glide there."""
+    measured pose at the brake gains (1000 N/m, damping ratio 3). Given ``immediate`` (a stop)
+    the target and gains skip the controller's filters; as an ordinary command they glide there."""
     k_move = [150.0] * 3 + [10.0] * 3
     k_stop = np.array([1000.0] * 3 + [30.0] * 3)
     d_stop = [2 * 3.0 * np.sqrt(x) for x in k_stop]
@@ -268,7 +268,7 @@ def test_a_stop_brakes_from_where_the_hand_is_without_the_filters_glide(config):
                 sim.set_command(p0 + [0.0, 0.001 * (i + 1), 0.0], q0, k_move, damping(k_move))
                 sim.step(10)
             here, q_here = sim.ee_pose()
-            assert getattr(sim, how)(here, q_here, k_stop, d_stop)
+            assert sim.set_command(here, q_here, k_stop, d_stop, immediate=how == "stop")
             if how == "stop":
                 assert np.allclose(sim.ctrl.position_d, here) and np.allclose(
                     sim.ctrl.stiffness, k_stop

@@ -3,6 +3,7 @@ environment that points a process at one master, and stopping a process in its o
 
 from __future__ import annotations
 
+import functools
 import os
 import random
 import signal
@@ -15,6 +16,7 @@ from pathlib import Path
 _GIVEN: set[int] = set()
 
 
+@functools.cache
 def _ephemeral_low() -> int:
     """The lowest port the kernel gives outgoing connections (Linux: 32768 by default)."""
     try:

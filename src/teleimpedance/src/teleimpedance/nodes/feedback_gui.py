@@ -15,7 +15,7 @@ from std_msgs.msg import String
 
 from teleimpedance.gui import Layout, ScreenInfo, compose
 from teleimpedance.params import params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop.config import stiffness_ranges
@@ -152,10 +152,8 @@ class FeedbackGuiNode:
         sub("interface/tracking", TrackingStatus, self.on_tracking, queue_size=1)
         sub("sim/task", TaskStatus, self.on_task, queue_size=1)
         self.recorder_sub = None
-        # reset=True: a replayed bag's clock jumps back at each loop, which ends a plain
-        # rospy.Timer's thread (ROSTimeMovedBackwardsException)
-        self.timer = rospy.Timer(rospy.Duration(idle_period), self.on_idle, reset=True)
-        self.recorder_timer = rospy.Timer(rospy.Duration(1.0), self.find_recorder, reset=True)
+        self.timer = periodic(idle_period, self.on_idle)
+        self.recorder_timer = periodic(1.0, self.find_recorder)
 
     def find_recorder(self, _event: Any) -> None:
         if self.recorder_sub is not None:

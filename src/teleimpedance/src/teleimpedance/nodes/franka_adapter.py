@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.params import params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop.config import ranges_beyond
@@ -129,7 +129,7 @@ class FrankaAdapterNode:
         self.gripper = self.setup_gripper()
         threading.Thread(target=self.reconfigure_worker, daemon=True).start()
         self.check(None)
-        self.timer = rospy.Timer(rospy.Duration(p["check_period"]), self.check, reset=True)
+        self.timer = periodic(p["check_period"], self.check)
 
     # ---------------------------------------------------------------- setup and checks
     def setup_wrench(self) -> None:

@@ -12,7 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from teleimpedance.analysis import impedance_check
 from teleimpedance.params import ParamError, params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.sim import scene
 from teleimpedance.viz import markers as mk
@@ -139,7 +139,7 @@ class RvizMarkersNode:
         # reset=True: a replay that loops moves the clock back; the timer must go on, and rviz,
         # which drops its markers on a jump back, gets them again (see on_timer).
         self.last_stamp = rospy.Time(0)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer, reset=True)
+        self.timer = periodic(1.0 / p["rate"], self.on_timer)
         rospy.loginfo(f"rviz_markers: drawing in {self.frame} at up to {p['rate']:.0f} Hz")
 
     # ------------------------------------------------------------------ callbacks

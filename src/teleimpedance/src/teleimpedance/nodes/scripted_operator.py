@@ -11,7 +11,7 @@ from std_msgs.msg import String
 from teleimpedance.nodes.teleop import fill_pose, pose_from_msg
 from teleimpedance.operator import Observation, OperatorConfig, ScriptedOperator, TaskInfo
 from teleimpedance.params import dataclass_from_params, params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance_msgs.msg import InterfaceState, TaskStatus
@@ -71,9 +71,7 @@ class ScriptedOperatorNode:
         rospy.Subscriber("sim/task", TaskStatus, self.on_task, queue_size=1)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_ee, queue_size=1)
         rospy.Subscriber("teleop/status", String, self.on_status, queue_size=5)
-        self.timer = rospy.Timer(
-            rospy.Duration(1.0 / float(node["rate"])), self.on_timer, reset=True
-        )
+        self.timer = periodic(1.0 / float(node["rate"]), self.on_timer)
 
     def on_objects(self, msg: PoseArray) -> None:
         if len(msg.poses) < 2:

@@ -195,16 +195,21 @@ class SimRobotNode:
             grip, self._gripper = self._gripper, None
         # A stop is a command applied at once. It comes with the command of the same stamp (or
         # just before it); one older than the newest command is overtaken by it: ignored.
-        apply = self.sim.set_command
-        if stop is not None:
-            newest = self._last_command_stamp if cmd is None else cmd.header.stamp
-            if stop.header.stamp >= max(newest, self._last_command_stamp):
-                cmd, apply = stop, self.sim.stop
+        newest = self._last_command_stamp
+        if cmd is not None:
+            newest = max(newest, cmd.header.stamp)
+        immediate = stop is not None and stop.header.stamp >= newest
+        if immediate:
+            cmd = stop
         if cmd is not None:
             self._last_command_stamp = cmd.header.stamp
             p, o = cmd.pose.position, cmd.pose.orientation
-            accepted = apply(
-                [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], list(cmd.stiffness), list(cmd.damping)
+            accepted = self.sim.set_command(
+                [p.x, p.y, p.z],
+                [o.x, o.y, o.z, o.w],
+                list(cmd.stiffness),
+                list(cmd.damping),
+                immediate,
             )
             if accepted and self.sim.last_clamp:
                 rospy.logwarn_throttle(

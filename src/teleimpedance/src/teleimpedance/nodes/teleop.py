@@ -12,7 +12,7 @@ import rospy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from std_msgs.msg import Bool, Float32, String
 
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.teleop import InterfaceInput, Pose, TeleopConfig, TeleopCore, TeleopOutput
@@ -138,7 +138,7 @@ class TeleopNode:
         rospy.Subscriber("interface/connected", Bool, self.on_connected, queue_size=2)
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
         rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
-        self.timer = rospy.Timer(rospy.Duration(self.watchdog_period), self.on_timer, reset=True)
+        self.timer = periodic(self.watchdog_period, self.on_timer)
         self.started = time.monotonic()
         self.last_rx: dict[str, float] = {}
         self.last_missing: tuple[str, ...] = ()

@@ -15,7 +15,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from teleimpedance.nodes.webcam import camera_info_msg, image_to_msg
 from teleimpedance.params import ParamError, params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.tracking.camera_model import CameraModel, CameraModelError
 from teleimpedance.tracking.cube import CubeError, CubeModel
@@ -114,7 +114,7 @@ class VirtualWebcamNode:
         rospy.Subscriber(
             "operator/hand_pose", PoseStamped, self.on_pose, queue_size=5, tcp_nodelay=True
         )
-        self.timer = rospy.Timer(rospy.Duration(1.0 / p["rate"]), self.on_timer, reset=True)
+        self.timer = periodic(1.0 / p["rate"], self.on_timer)
 
     def on_pose(self, msg: PoseStamped) -> None:
         q = msg.pose.orientation

@@ -198,8 +198,9 @@ def run_closed_loop(
             out = link.command(t, ee, sim.wrench[:3])
             if out is not None:
                 holding, reason = out.holding, out.reason
-                apply = sim.stop if out.stop else sim.set_command  # as sim_robot's teleop/stop
-                apply(out.pose.position, out.pose.quat(), out.stiffness, out.damping)
+                sim.set_command(
+                    out.pose.position, out.pose.quat(), out.stiffness, out.damping, out.stop
+                )  # immediate on a fault stop, as sim_robot's teleop/stop
                 if out.gripper is not None:
                     g = out.gripper
                     sim.set_gripper(g.closed, g.width, g.force)

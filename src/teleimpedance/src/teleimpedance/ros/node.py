@@ -21,6 +21,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 import rosgraph
 import rospy
@@ -81,6 +82,23 @@ def start_node(
         rospy.signal_shutdown(f"{signal.Signals(pending[0]).name} received while starting")
         raise SystemExit(0)
     return args
+
+
+def periodic(period: float, callback: Callable[[Any], None]) -> rospy.Timer:
+    """A ``rospy.Timer`` every ``period`` [s] whose callback may race the node's shutdown: a
+    publish from the timer's thread just after the shutdown closed the topic raises
+    ``ROSException`` ("publish() to a closed topic"), which is no error then. ``reset=True``: a
+    replayed bag's clock jumps back at each loop, which ends a plain timer's thread
+    (``ROSTimeMovedBackwardsException``)."""
+
+    def guarded(event: Any) -> None:
+        try:
+            callback(event)
+        except rospy.ROSException:
+            if not rospy.is_shutdown():
+                raise
+
+    return rospy.Timer(rospy.Duration(period), guarded, reset=True)
 
 
 def _shut_down_in_a_thread(signum: int, _frame: object) -> None:

@@ -196,13 +196,10 @@ class CartesianImpedanceController:
     ) -> None:
         """Start filtered targets at the current pose (quaternion x y z w) and the torque memory
         at ``tau``."""
-        self.position_d = np.asarray(position, dtype=float).copy()
-        self.quaternion_d = quaternion
+        self.restart_filters(
+            position, quaternion, self.cfg.default_stiffness, self.cfg.default_damping
+        )
         self.tau_prev = None if tau is None else np.asarray(tau, dtype=float).copy()
-        self.stiffness = self.cfg.default_stiffness.copy()
-        self.damping = self.cfg.default_damping.copy()
-        self._gains_settled = False
-        self._damping_matrix = None
         self.steps = 0
 
     def restart_filters(

@@ -262,8 +262,13 @@ class SimRobot:
         quaternion: Sequence[float],
         stiffness: Sequence[float],
         damping: Sequence[float],
+        immediate: bool = False,
     ) -> bool:
         """Accept an impedance command (base frame; quaternion x y z w; gains as in the message).
+
+        ``immediate``: the target and the gains skip the controller's filters (teleop's fault
+        stop, so the robot brakes from where it is instead of gliding on with the previous
+        target).
 
         Returns:
             True if accepted; False if rejected (NaN/inf, bad quaternion, outside the workspace,
@@ -305,6 +310,10 @@ class SimRobot:
         self.target_position = p
         self.target_quaternion = tuple((qt / norm).tolist())
         self.stiffness, self.damping = self.ctrl.clamp_gains(k, d)
+        if immediate:
+            self.ctrl.restart_filters(
+                self.target_position, self.target_quaternion, self.stiffness, self.damping
+            )
         self.last_clamp = _clamp_report(k, d, self.stiffness, self.damping)
         if self.last_clamp:
             self.clamped_commands += 1
@@ -313,23 +322,6 @@ class SimRobot:
             self.holding = False
             self.hold_reason = ""
             self._logged_episode = False
-        return True
-
-    def stop(
-        self,
-        position: Sequence[float],
-        quaternion: Sequence[float],
-        stiffness: Sequence[float],
-        damping: Sequence[float],
-    ) -> bool:
-        """A command applied at once: the target and the gains skip the controller's filters
-        (teleop's fault stop, so the robot brakes from where it is instead of gliding on with the
-        previous target). Checked and returned as :meth:`set_command`."""
-        if not self.set_command(position, quaternion, stiffness, damping):
-            return False
-        self.ctrl.restart_filters(
-            self.target_position, self.target_quaternion, self.stiffness, self.damping
-        )
         return True
 
     def set_gripper(self, closed: bool, width: float = 0.08, force: float = 0.0) -> None:

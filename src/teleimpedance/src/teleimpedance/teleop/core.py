@@ -169,7 +169,6 @@ class TeleopCore:
         self._robot: Pose | None = None
         self._t_robot = -math.inf
         self._force = np.zeros(3)
-        self._in_fault = False
         self._fault_hold: Pose | None = None
         self._braking = False  # a node or the link died while following: stiff until re-engaged
         self._hold_stiffness: np.ndarray | None = None  # the least stiffness until re-engaged
@@ -346,6 +345,7 @@ class TeleopCore:
         events: list[str] = []
         self._clamped = ""
         reason = self.hold_reason(t)
+        begins = reason in FAULTS and self._reason not in FAULTS  # a fault hold starts now
         if reason != self._reason:
             if reason:
                 events.append(f"hold: {reason}")
@@ -371,7 +371,6 @@ class TeleopCore:
         dt = max(0.0, t - self._t_command)
         damping_ratio = c.damping_ratio
         stop = False
-        begins = reason in FAULTS and not self._in_fault
         if begins:
             # Following when the fault came: the robot side applies this first command at once.
             # After a node or the link died, also brake stiffly.
@@ -389,7 +388,6 @@ class TeleopCore:
             damping_ratio = c.fault_stop_damping_ratio
         if begins:
             self._fault_hold = self._stop_pose(t, stiffness)
-        self._in_fault = reason in FAULTS
         if reason:
             self._engaged = False
             assert self._fault_hold is not None or reason not in FAULTS
