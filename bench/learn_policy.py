@@ -20,12 +20,15 @@ the evaluator runs it with numpy, so evaluation needs no torch. Run with the lea
 
 Policy details (decisions, see docs/learning.md): inputs relative to the objects (the hand's
 height and orientation, the fingers, the peg and hole relative to the hand, the peg's lower
-face relative to the hole, the objects' orientations, the yaw differences, the force; no
-absolute x y, no velocity by default); quaternions on one hemisphere. Outputs: the desired
-position relative to the hand, the desired yaw relative to the hand's (the quaternion rebuilt
-with the demonstrations' tilt), the stiffness and the gripper, each standardised; loss MSE;
-Adam; small Gaussian input noise. The targets look ahead (position 0.2 s, gripper 1 s) past
-the expert's dwells; the desired position moves at most the teleop's max_speed per period.
+face relative to the hole, the objects' orientations, the yaw differences, the force, and the
+same relative positions again on a millimetre scale, asinh-compressed; no absolute x y, no
+velocity by default); quaternions on one hemisphere. Outputs: a chunk of the next 10 commands
+(each the desired position relative to the hand, the desired yaw relative to the hand's, the
+quaternion rebuilt with the demonstrations' tilt, the stiffness and the gripper), each
+standardised; loss MSE; Adam; small Gaussian input noise. The executed command is the
+temporal ensemble of the chunks that cover it. The targets look ahead (position 0.2 s,
+gripper 1 s, the gripper only near the expert's grasp) past the expert's dwells; the desired
+position moves at most the teleop's max_speed per period.
 """
 
 from __future__ import annotations
@@ -59,6 +62,10 @@ PEG_HALF_LENGTH = 0.075  # [m] peg centre to its lower face (config/sim_robot.ya
 HAND_REF = np.array([1.0, 0.0, 0.0, 0.0])  # hand pointing down: x y z w
 OBJECT_REF = np.array([0.0, 0.0, 0.0, 1.0])  # upright object
 DEFAULT_MAX_SPEED = 0.5  # [m/s] config/teleop.yaml max_speed, if a dataset does not say
+FINE_SCALE = 0.005  # [m] the fine position inputs are asinh(relative position / FINE_SCALE)
+GRASP_TOLERANCE = 0.003  # [m] "close" is learned only this near the expert's grasp offset
+CHUNK = 20  # commands predicted per step (2 / 3 s at 30 Hz), ensembled over steps
+ENSEMBLE_DECAY = 0.2  # [1 / step] weight exp(-decay * age) of an older chunk's prediction
 
 # The network's output: relative position, relative yaw, the six normalised stiffnesses and the
 # gripper (the environment's 14-value action is rebuilt from these by the policy).
@@ -118,15 +125,32 @@ def peg_bottom(peg_pose: np.ndarray) -> np.ndarray:
     return np.asarray(peg_pose)[..., :3] - PEG_HALF_LENGTH * axis
 
 
-def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray | None) -> np.ndarray:
-    """The policy's input (..., 26) from the low-dim observations, and the hand's velocity
-    [m/s] (3 more) unless it is None.
+def features(
+    obs: Mapping[str, np.ndarray],
+    ee_velocity: np.ndarray | None,
+    fine_scale: float = 0.0,
+    previous_command: np.ndarray | None = None,
+) -> np.ndarray:
+    """The policy's input (..., 26) from the low-dim observations, the hand's velocity [m/s]
+    (3 more) unless it is None, 9 fine position inputs if ``fine_scale`` > 0 [m], and the
+    previous desired position relative to the hand (3 more, 6 with ``fine_scale``) unless
+    ``previous_command`` is None.
 
     Positions are relative to the objects that matter (the hand to the peg and to the hole,
     the peg's lower face to the hole): the scene is placed anew every episode, and the absolute
     x y of the hand only lets a network memorise where the training scenes were. The hand's
     height stays (the table does not move). Yaws are the differences the expert acts on,
     wrapped by the square's 90 deg symmetry.
+
+    The fine inputs are the peg relative to the hand, the peg's lower face relative to the hole
+    and the hole relative to the hand again, as ``asinh(d / fine_scale)``: linear within a few
+    millimetres, logarithmic beyond. Standardised over the whole task, a linear input spans
+    tens of centimetres, and the millimetres that decide a grasp and the 3 mm clearance of the
+    hole are lost in its noise.
+
+    The previous command relative to the hand is what the expert's integrating correction
+    holds: at low stiffness the hand stalls short of the command, and a state alone does not
+    say by how much the expert has pushed on.
     """
     ee = np.asarray(obs["ee_pos"], dtype=np.float64)
     peg = np.asarray(obs["peg_pose"], dtype=np.float64)
@@ -153,7 +177,16 @@ def features(obs: Mapping[str, np.ndarray], ee_velocity: np.ndarray | None) -> n
             ) / YAW_SCALE,
             np.asarray(obs["wrench"], dtype=np.float64)[..., :3] / 10.0,
         ]
-        + ([] if ee_velocity is None else [np.asarray(ee_velocity, dtype=np.float64) / VEL_SCALE]),
+        + ([] if ee_velocity is None else [np.asarray(ee_velocity, dtype=np.float64) / VEL_SCALE])
+        + ([] if fine_scale <= 0.0 else [
+            np.arcsinh((peg[..., :3] - ee) / fine_scale),
+            np.arcsinh((peg_bottom(peg) - hole[..., :3]) / fine_scale),
+            np.arcsinh((hole[..., :3] - ee) / fine_scale),
+        ])
+        + ([] if previous_command is None else [(previous_command - ee) / POS_SCALE])
+        + ([] if previous_command is None or fine_scale <= 0.0 else [
+            np.arcsinh((previous_command - ee) / fine_scale)
+        ]),
         axis=-1,
     )  # fmt: skip
 
@@ -194,8 +227,13 @@ class NumpyPolicy:
     """The trained MLP, run with numpy: ``policy(obs, info, t) -> normalised action``.
 
     Stateful within an episode (reset when ``t`` does not increase): the previous hand position
-    (the velocity input) and the previous desired position, from which the new one may move
-    at most the teleop's ``max_speed`` per period, as the teleop core bounds a human's command.
+    (the velocity input), the previous desired position, from which the new one may move at
+    most the teleop's ``max_speed`` per period, as the teleop core bounds a human's command, and
+    the chunks of the last steps. Each step the network predicts the commands of this and the
+    next ``chunk - 1`` steps (the positions relative to the hand now); the command executed is
+    the weighted mean of what every chunk still covering this step predicts for it, weight
+    ``exp(-ensemble_decay * age)`` (temporal ensembling, Zhao et al., ACT, 2023). A state the
+    expert left at different times (a dwell) no longer flips the command from step to step.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -209,6 +247,11 @@ class NumpyPolicy:
         self.tilt = data["tilt"]
         self.max_speed = float(data["max_speed"])
         self.velocity_input = bool(data["velocity_input"])
+        # absent in a file without chunks or fine inputs: one command per step, no fine inputs
+        self.chunk = int(data.get("chunk", 1))
+        self.ensemble_decay = float(data.get("ensemble_decay", 0.0))
+        self.fine_scale = float(data.get("fine_scale", 0.0))
+        self.command_input = bool(data.get("command_input", False))
         self.reset()
 
     def reset(self) -> None:
@@ -216,6 +259,9 @@ class NumpyPolicy:
         self._t: float | None = None
         self._ee: np.ndarray | None = None
         self._desired: np.ndarray | None = None
+        self._step = 0
+        # (step made, desired positions (chunk, 3), desired yaws (chunk,), outputs (chunk, OUT_DIM))
+        self._chunks: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
     def network(self, x: np.ndarray) -> np.ndarray:
         """The network's de-standardised output for inputs ``x`` (..., features)."""
@@ -236,8 +282,23 @@ class NumpyPolicy:
         else:
             dt = t - self._t
             velocity = (ee - self._ee) / dt
-        y = self.network(features(obs, velocity if self.velocity_input else None))
-        desired = ee + y[OUT_POSITION] * POS_SCALE
+        previous = (ee if self._desired is None else self._desired) if self.command_input else None
+        x = features(obs, velocity if self.velocity_input else None, self.fine_scale, previous)
+        out = self.network(x).reshape(self.chunk, OUT_DIM)
+        hand_yaw = float(yaw_of(obs["ee_quat"]))
+        chunk = (self._step, ee + out[:, OUT_POSITION] * POS_SCALE,
+                 hand_yaw + out[:, OUT_YAW] * YAW_SCALE, out)  # fmt: skip
+        self._chunks = [c for c in self._chunks if self._step - c[0] < self.chunk] + [chunk]
+        # what each chunk still covering this step predicts for it
+        now = [(self._step - c[0], c) for c in self._chunks]
+        w = np.exp(-self.ensemble_decay * np.array([age for age, _ in now]))
+        w /= w.sum()
+        desired = w @ np.array([c[1][age] for age, c in now])
+        y = w @ np.array([c[3][age] for age, c in now])
+        # yaws averaged as differences to this step's own prediction (no wrap across +-pi)
+        yaw = float(chunk[2][0])
+        yaw += float(w @ wrap(np.array([c[2][age] for age, c in now]) - yaw))
+        self._step += 1
         if self._desired is not None:
             step = desired - self._desired
             limit = self.max_speed * dt
@@ -245,7 +306,6 @@ class NumpyPolicy:
             if norm > limit:
                 desired = self._desired + step * (limit / norm)
         self._t, self._ee, self._desired = t, ee.copy(), desired
-        yaw = float(yaw_of(obs["ee_quat"])) + y[OUT_YAW] * YAW_SCALE
         raw = np.empty(ACTION_DIM)
         raw[POSITION] = desired
         raw[QUATERNION] = quat_multiply(yaw_quat(yaw), self.tilt)
@@ -285,16 +345,25 @@ def load_npz_dataset(
     return demos, bounds or ActionSpace.default(), max_speed
 
 
-def look_ahead(raw: np.ndarray, position_steps: int, gripper_steps: int) -> np.ndarray:
+def look_ahead(
+    raw: np.ndarray,
+    position_steps: int,
+    gripper_steps: int,
+    grasp_offset: np.ndarray | None = None,
+    grasp_tolerance: float = GRASP_TOLERANCE,
+) -> np.ndarray:
     """Raw actions (N, 14) whose position is the one commanded ``position_steps`` later and
     whose gripper is closed if it closes within ``gripper_steps`` (the last sample repeated
-    past the end).
+    past the end) and, given the peg's position relative to the hand ``grasp_offset`` (N, 3),
+    the peg is within ``grasp_tolerance`` [m] of where it was when the expert closed.
 
     Why: the expert dwells (settles over the peg, holds still at the grasp pose before it
     closes the gripper) and the state does not show for how long it has: the same state is
     labelled "wait" for most of a dwell and "go on" only at its end, and a reactive policy
     that averages them waits for ever. Labels a little ahead say "go on" where the expert
-    would soon.
+    would soon. Only where the peg sits in the hand as it did at the expert's grasp, though:
+    the expert's hand overshoots the peg at its low reach stiffness and comes back over a
+    second, and a policy that learned "close" there closed 7-12 mm off the peg's centre.
     """
     out = np.array(raw, dtype=np.float64, copy=True)
     n = len(raw)
@@ -303,6 +372,9 @@ def look_ahead(raw: np.ndarray, position_steps: int, gripper_steps: int) -> np.n
     closed = raw[:, GRIPPER] > 0.5
     # closed at k if closed anywhere in k .. k + gripper_steps
     soon = np.array([closed[k : k + gripper_steps + 1].any() for k in range(n)])
+    if grasp_offset is not None and closed.any():
+        at_grasp = grasp_offset[int(np.argmax(closed))]
+        soon &= closed | (np.linalg.norm(grasp_offset - at_grasp, axis=1) <= grasp_tolerance)
     out[:, GRIPPER] = soon.astype(np.float64)
     return out
 
@@ -313,9 +385,18 @@ def training_arrays(
     velocity_input: bool = False,
     position_look_ahead: int = 0,
     gripper_look_ahead: int = 0,
+    *,
+    chunk: int = 1,
+    fine_scale: float = 0.0,
+    grasp_tolerance: float = GRASP_TOLERANCE,
+    command_input: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(inputs, targets, the commanded tilt) of the samples the policy has to act on; the
-    targets look ahead (:func:`look_ahead`) by the given numbers of samples.
+    """(inputs, targets (N, chunk * OUT_DIM), the commanded tilt) of the samples the policy has
+    to act on; the targets look ahead (:func:`look_ahead`) by the given numbers of samples, and
+    a sample's target is the chunk of its own and the next ``chunk - 1`` targets, every
+    position and yaw relative to the hand at the sample (the last sample repeated past the
+    end). With ``command_input`` the inputs include the previous sample's position target (the
+    first sample's own), as the policy's own previous command is at evaluation.
 
     Left out: the samples before the expert switches teleop on (the hand held still for a
     start delay, then the same state starts moving: a contradiction a reactive policy can
@@ -326,13 +407,28 @@ def training_arrays(
     for a in demos:
         obs = {k.removeprefix("obs/"): v for k, v in a.items() if k.startswith("obs/")}
         raw = raw_actions(a["actions/pose"], a["actions/stiffness"], a["actions/gripper"])
-        raw = look_ahead(raw, position_look_ahead, gripper_look_ahead)
+        grasp_offset = a["obs/peg_pose"][:, :3] - a["obs/ee_pos"]
+        raw = look_ahead(
+            raw, position_look_ahead, gripper_look_ahead, grasp_offset, grasp_tolerance
+        )
         velocity = finite_velocity(a["obs/ee_pos"], a["time"] / 1e9)
         keep = np.cumsum(a["task/success"]) == 0
         if "interface/teleop_enabled" in a:
             keep &= a["interface/teleop_enabled"].astype(bool)
-        x = features(obs, velocity if velocity_input else None)
-        y = targets(bounds.normalize(raw), a["obs/ee_pos"], a["obs/ee_quat"], bounds)
+        previous = np.concatenate([raw[:1, POSITION], raw[:-1, POSITION]])
+        x = features(
+            obs, velocity if velocity_input else None, fine_scale,
+            previous if command_input else None,
+        )  # fmt: skip
+        normalized, n = bounds.normalize(raw), len(raw)
+        y = np.concatenate(
+            [
+                targets(normalized[np.minimum(np.arange(n) + j, n - 1)], a["obs/ee_pos"],
+                        a["obs/ee_quat"], bounds)
+                for j in range(chunk)
+            ],
+            axis=1,
+        )  # fmt: skip
         xs.append(x[keep])
         ys.append(y[keep])
         raws.append(raw[keep])
@@ -351,6 +447,9 @@ def train(
     velocity_input: bool,
     fixed_stiffness: bool,
     steps: int,
+    fine_scale: float = 0.0,
+    ensemble_decay: float = ENSEMBLE_DECAY,
+    command_input: bool = False,
     hidden: int = 256,
     depth: int = 3,
     batch: int = 512,
@@ -358,7 +457,8 @@ def train(
     input_noise: float = 0.01,
     seed: int = 0,
 ) -> dict[str, float]:
-    """Fit the MLP and save it as ``out`` (npz). Returns the final training loss and time."""
+    """Fit the MLP to targets ``y`` (N, chunk * OUT_DIM) and save it as ``out`` (npz). Returns
+    the final training loss and time."""
     import torch
 
     torch.manual_seed(seed)
@@ -373,10 +473,12 @@ def train(
     weight = np.ones(OUT_DIM)
     if fixed_stiffness:
         weight[OUT_STIFFNESS] = 0.0  # not learned: the action's stiffness is a constant
+    chunk = y.shape[1] // OUT_DIM
+    weight = np.tile(weight, chunk)
     xt = torch.as_tensor((x - x_mean) / x_std, dtype=torch.float32)
     yt = torch.as_tensor((y - y_mean) / y_std, dtype=torch.float32)
     wt = torch.as_tensor(weight, dtype=torch.float32)
-    dims = [x.shape[1]] + [hidden] * depth + [OUT_DIM]
+    dims = [x.shape[1]] + [hidden] * depth + [y.shape[1]]
     mods: list[torch.nn.Module] = []
     for i in range(len(dims) - 1):
         mods.append(torch.nn.Linear(dims[i], dims[i + 1]))
@@ -412,6 +514,8 @@ def train(
         bounds_low=bounds.low, bounds_high=bounds.high,
         fixed_stiffness=np.array(fixed_stiffness),
         tilt=tilt, max_speed=np.array(max_speed), velocity_input=np.array(velocity_input),
+        chunk=np.array(chunk), ensemble_decay=np.array(ensemble_decay),
+        fine_scale=np.array(fine_scale), command_input=np.array(command_input),
         **params,
     )  # fmt: skip
     return {"loss": loss_value, "train_s": elapsed, "samples": float(len(x))}
@@ -516,7 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )  # fmt: skip
     p.add_argument("--eval", type=int, default=50, help="evaluation episodes per policy")
     p.add_argument("--eval-seed", type=int, default=100_000, help="first evaluation seed")
-    p.add_argument("--steps", type=int, default=15_000, help="training steps")
+    p.add_argument("--steps", type=int, default=4000, help="training steps")
     p.add_argument("--hidden", type=int, default=256, help="units per hidden layer")
     p.add_argument("--depth", type=int, default=3, help="hidden layers")
     p.add_argument("--batch", type=int, default=512, help="batch size")
@@ -547,6 +651,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--gripper-look-ahead", type=float, default=1.0,
         help="the gripper target is closed if the expert closes it within this [s] (1.0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--grasp-tolerance", type=float, default=GRASP_TOLERANCE,
+        help="... and only with the peg this near [m] where it was in the expert's hand then",
+    )  # fmt: skip
+    p.add_argument(
+        "--chunk", type=int, default=CHUNK,
+        help=f"commands predicted per step, temporally ensembled (1: none; {CHUNK})",
+    )  # fmt: skip
+    p.add_argument(
+        "--ensemble-decay", type=float, default=ENSEMBLE_DECAY,
+        help=f"weight exp(-decay * age) of an older chunk's prediction [1/step] ({ENSEMBLE_DECAY})",
+    )  # fmt: skip
+    p.add_argument(
+        "--fine-scale", type=float, default=FINE_SCALE,
+        help=f"scale of the fine position inputs asinh(d / scale) [m] (0: none; {FINE_SCALE})",
+    )  # fmt: skip
+    p.add_argument(
+        "--command-input", action="store_true",
+        help="give the network its previous desired position relative to the hand",
     )  # fmt: skip
     p.add_argument(
         "--smoke",
@@ -610,6 +734,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     x, y, tilt = training_arrays(
         demos, bounds, args.velocity_input,
         int(round(args.position_look_ahead * rate)), int(round(args.gripper_look_ahead * rate)),
+        chunk=args.chunk, fine_scale=args.fine_scale, grasp_tolerance=args.grasp_tolerance,
+        command_input=args.command_input,
     )  # fmt: skip
     report["train_demos"] = len(demos)
     t_learn = time.perf_counter()
@@ -620,6 +746,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             velocity_input=args.velocity_input,
             fixed_stiffness=variant == "fixed", steps=args.steps,
             hidden=args.hidden, depth=args.depth, batch=args.batch,
+            fine_scale=args.fine_scale, ensemble_decay=args.ensemble_decay,
+            command_input=args.command_input,
         )  # fmt: skip
         t0 = time.perf_counter()
         results = evaluate(policy, eval_seeds, args.jobs, args.out / f"eval_{variant}",

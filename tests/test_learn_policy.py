@@ -47,7 +47,9 @@ def test_smoke_training_saves_a_policy_the_evaluator_runs(tmp_path):
         assert json.loads(str(f["__meta__"]))["generator"]["action_noise"]["position_std"] == 0.005
     with np.load(out / "policy_variable.npz") as f:
         assert int(f["num_layers"]) == 4 and f["w0"].shape[1] == f["x_mean"].shape[0]
-        assert f["w3"].shape[0] == f["y_mean"].shape[0] == 11  # pos, yaw, 6 stiffness, gripper
+        # per step of the chunk: pos, yaw, 6 stiffness, gripper
+        assert int(f["chunk"]) == 20 and f["w3"].shape[0] == f["y_mean"].shape[0] == 20 * 11
+        assert f["x_mean"].shape[0] == 26 + 9  # the fine position inputs
         assert float(f["max_speed"]) == 0.5 and f["tilt"].shape == (4,)  # config/teleop.yaml
     # the evaluation episode is a dataset like any other (index.json + one npz)
     index = json.loads((out / "eval_variable" / "index.json").read_text())
@@ -149,3 +151,47 @@ def test_look_ahead_labels_close_the_gripper_early_and_lead_the_position():
     np.testing.assert_array_equal(out[:, 13], [0, 0, 0, 1, 1, 1, 1, 1, 1, 1])
     np.testing.assert_array_equal(out[:, 3:13], raw[:, 3:13])  # the rest as it was
     np.testing.assert_array_equal(lp.look_ahead(raw, 0, 0), raw)
+
+
+def test_look_ahead_closes_the_gripper_only_near_the_expert_grasp():
+    """Given the peg's offset in the hand, "close" is learned ahead only where the peg sat as it
+    did when the expert closed (its hand overshoots at low stiffness and comes back)."""
+    lp = bench_module()
+    raw = np.zeros((10, 14))
+    raw[6:, 13] = 1.0  # closed from sample 6 on
+    offset = np.zeros((10, 3))
+    offset[:, 0] = [0.012, 0.010, 0.008, 0.004, 0.002, 0.001, 0.0, 0.0, 0.0, 0.0]
+    out = lp.look_ahead(raw, 0, 5, offset, grasp_tolerance=0.003)
+    # within 5 samples of the close (1..5) and within 3 mm of the grasp offset (4, 5)
+    np.testing.assert_array_equal(out[:, 13], [0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+
+
+def test_chunks_are_temporally_ensembled(tmp_path):
+    """Each step predicts this and the next steps' commands; the command executed is the
+    weighted mean of every prediction for this step, exp(-decay * age)."""
+    from teleimpedance.action_space import ActionSpace
+
+    lp = bench_module()
+    bounds = ActionSpace.default()
+    chunk, decay = 3, 0.5
+    n_in = lp.features(_obs(np.zeros(3)), None, 0.005).shape[-1]
+    bias = np.zeros((chunk, lp.OUT_DIM))
+    bias[:, 0] = [0.0, 0.5, 1.0]  # chunk step j: j cm ahead in x (units of POS_SCALE, 2 cm)
+    bias[:, lp.OUT_GRIPPER] = [-0.2, 1.0, 1.0]  # "close in one step", just open now
+    path = tmp_path / "policy.npz"
+    np.savez(path, num_layers=np.array(1), w0=np.zeros((chunk * lp.OUT_DIM, n_in)),
+             b0=bias.ravel(), x_mean=np.zeros(n_in), x_std=np.ones(n_in),
+             y_mean=np.zeros(chunk * lp.OUT_DIM), y_std=np.ones(chunk * lp.OUT_DIM),
+             bounds_low=bounds.low, bounds_high=bounds.high, fixed_stiffness=np.array(True),
+             tilt=np.array([1.0, 0.0, 0.0, 0.0]), max_speed=np.array(10.0),
+             velocity_input=np.array(False), chunk=np.array(chunk),
+             ensemble_decay=np.array(decay), fine_scale=np.array(0.005))  # fmt: skip
+    policy = lp.NumpyPolicy(path)
+    hand = np.array([0.5, 0.0, 0.4])
+    w1, w2 = np.exp(-decay), np.exp(-2 * decay)
+    expected_x = [0.0, 0.01 * w1 / (1 + w1), (0.01 * w1 + 0.02 * w2) / (1 + w1 + w2)]
+    for k, x in enumerate(expected_x):
+        action = policy(_obs(hand), None, k / 30.0)
+        np.testing.assert_allclose(bounds.denormalize(action)[0] - hand[0], x, atol=1e-12)
+        # the gripper: the weighted mean of -0.2 (now) and +1 (earlier chunks) decides
+        assert action[13] == (-1.0 if k == 0 else 1.0)
