@@ -620,7 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )  # fmt: skip
     p.add_argument("--eval", type=int, default=50, help="evaluation episodes per policy")
     p.add_argument("--eval-seed", type=int, default=100_000, help="first evaluation seed")
-    p.add_argument("--steps", type=int, default=4000, help="training steps")
+    p.add_argument("--steps", type=int, default=8000, help="training steps")
     p.add_argument("--hidden", type=int, default=256, help="units per hidden layer")
     p.add_argument("--depth", type=int, default=3, help="hidden layers")
     p.add_argument("--batch", type=int, default=512, help="batch size")
