@@ -14,7 +14,7 @@
 The policy file is an ``.npz`` (weights, normalisation, the commanded tilt, the speed limit);
 the evaluator runs it with numpy, so evaluation needs no torch. Run with the learning venv::
 
-    .venv-learn/bin/python bench/learn_policy.py --demos 100 --perturbed-demos 50 --eval 50 \
+    .venv-learn/bin/python bench/learn_policy.py --demos 60 --perturbed-demos 41 --eval 50 \
         --jobs 2 --out bench_out/bc
     .venv-learn/bin/python bench/learn_policy.py --smoke --out /tmp/bc_smoke   # seconds
 
@@ -22,7 +22,7 @@ Policy details (decisions, see docs/learning.md): inputs relative to the objects
 height and orientation, the fingers, the peg and hole relative to the hand, the peg's lower
 face relative to the hole, the objects' orientations, the yaw differences, the force, and the
 same relative positions again on a millimetre scale, asinh-compressed; no absolute x y, no
-velocity by default); quaternions on one hemisphere. Outputs: a chunk of the next 10 commands
+velocity by default); quaternions on one hemisphere. Outputs: a chunk of the next 20 commands
 (each the desired position relative to the hand, the desired yaw relative to the hand's, the
 quaternion rebuilt with the demonstrations' tilt, the stiffness and the gripper), each
 standardised; loss MSE; Adam; small Gaussian input noise. The executed command is the
@@ -613,7 +613,7 @@ def summarise(results: Sequence[Mapping[str, Any]]) -> dict[str, float]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--demos", type=int, default=100, help="training demonstrations (seeds 0..)")
+    p.add_argument("--demos", type=int, default=60, help="training demonstrations (seeds 0..)")
     p.add_argument(
         "--dataset", type=Path, nargs="+", default=None,
         help="use these npz datasets instead (e.g. unperturbed and perturbed demos)",
@@ -630,7 +630,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--variants", default="variable,fixed", help="variable, fixed or both")
     p.add_argument("--demo-time-limit", type=float, default=90.0, help="demo limit [s]")
     p.add_argument(
-        "--perturbed-demos", type=int, default=0,
+        "--perturbed-demos", type=int, default=41,
         help="also generate this many perturbed (DART) demonstrations (seeds --perturbed-seed..)",
     )  # fmt: skip
     p.add_argument("--perturbed-seed", type=int, default=1000, help="their first seed")
@@ -680,6 +680,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.smoke:
         args.demos, args.steps, args.eval, args.jobs = 2, 50, 1, 1
+        args.perturbed_demos = min(args.perturbed_demos, 1)
         args.demo_time_limit, args.time_limit, args.include_failed = 3.0, 2.0, True
     variants = [v for v in args.variants.split(",") if v]
     if not set(variants) <= {"variable", "fixed"} or not variants:

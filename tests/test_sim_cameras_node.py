@@ -126,7 +126,9 @@ def test_node_publishes_both_cameras(test_node, start_node):
                 assert m.header.stamp.to_nsec() in sent
             # Image and info of one frame share a stamp; frames advance in sim time.
             rgb_stamps, info_stamps = {m.header.stamp for m in rgb}, {m.header.stamp for m in info}
-            assert len(rgb_stamps & info_stamps) >= 0.8 * len(rgb_stamps)  # (a drop is allowed)
+            # a drop is allowed: one, or a fifth of the frames (a loaded machine gives few)
+            missing = len(rgb_stamps - info_stamps)
+            assert missing <= max(1, 0.2 * len(rgb_stamps)), (missing, len(rgb_stamps))
             stamps = [m.header.stamp.to_sec() for m in rgb]
             assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
         transforms = {t.child_frame_id: t for m in received["/tf_static"] for t in m.transforms}
