@@ -119,6 +119,9 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
         t_hold = t_kill + 0.25  # sim_robot's command_timeout
     ee = probe.window(probe.ee, t_hold, t_resume)
     ee_hold = probe.at(probe.ee, t_hold)
+    # The hand's speed as the hold began, over the 20 ms before it: braking needs ~v^2 (SimRobot
+    # at franka's 1 Nm/ms torque rate: 2.7 mm from 0.19 m/s, 5.5 mm from 0.29 m/s).
+    speed_at_hold = float(np.linalg.norm(ee_hold - probe.at(probe.ee, t_hold - 0.02)) / 0.02)
     ee_detect = probe.window(probe.ee, t_kill, t_hold)
     with probe.lock:
         trace = [
@@ -144,6 +147,7 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
         if len(ee) and t_resume > t_hold
         else 0.0,
         "detection_s": float(t_hold - t_kill),
+        "speed_at_hold_m_s": speed_at_hold,
         # Travel while the fault was not yet detected (teleop still following the live inputs).
         "travel_before_hold_mm": float(np.max(np.linalg.norm(ee_detect - ee_kill, axis=1)) * 1e3)
         if len(ee_detect)
@@ -195,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         launch.stop()
     print(
-        f"{'node':18s} {'held':>5s} {'hold mm':>8s} {'before mm':>9s} {'detect s':>8s} "
+        f"{'node':18s} {'held':>5s} {'hold mm':>8s} {'at m/s':>6s} {'before mm':>9s} {'detect s':>8s} "
         f"{'respawn s':>9s} {'resume s(sim)':>13s}  others"
     )
     for name in args.nodes:
@@ -205,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         print(
             f"{name:18s} {str(r['held']):>5s} {r['hold_distance_mm']:8.2f} "
+            f"{r['speed_at_hold_m_s']:6.3f} "
             f"{r['travel_before_hold_mm']:9.2f} {r['detection_s']:8.2f} "
             f"{r['respawn_wall_s']:9.1f} {r['resume_sim_s']:13.1f}  "
             f"{','.join(r['others_restarted']) or '-'}"

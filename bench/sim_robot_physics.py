@@ -9,7 +9,10 @@ Prints, for the same scene and the same run (so machine load affects both alike)
   as a real-time factor (sim seconds per wall second at 1 kHz; target >= 5) and as a ratio to
   the baseline;
 - the same with the node's reads (joint_state and ee_pose at 200 Hz, object_poses and task_state
-  at 50 Hz: the node's default rates), without ROS serialisation.
+  at 50 Hz: the node's default rates), without ROS serialisation;
+- the floor of any Python controller on pybullet's API: per step, the physics alone and the
+  pybullet calls a SimRobot step makes (state reads, Jacobian, inverse dynamics, mass matrix every
+  N steps, the torque command) without any of the maths between them.
 
 Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 5]`` (one core).
 """
@@ -71,6 +74,51 @@ def controlled(seconds: float, with_reads: bool) -> tuple[float, float, int]:
     return rate, cpu, sat
 
 
+def api_floor(seconds: float) -> tuple[float, float, float]:
+    """SimRobot tracking the same circle; each step also makes, timed on their own, the pybullet
+    calls of a step (reads of the current state: they change nothing) and times stepSimulation.
+    Returns (API calls, physics, whole step without the probe) [us per step]."""
+    sim = SimRobot(scene.load_config())
+    b, h = sim.bullet, sim.h
+    p0, q0 = sim.ee_pose()
+    k = np.array([800.0] * 3 + [40.0] * 3)
+    d = 2 * 0.707 * np.sqrt(k)
+    every = sim.cfg.controller.inertia_update_steps
+    physics = [0.0]
+    step_simulation = b.stepSimulation
+
+    def timed_step() -> None:
+        t = time.perf_counter()
+        step_simulation()
+        physics[0] += time.perf_counter() - t
+
+    b.stepSimulation = timed_step
+    steps = int(seconds / sim.dt)
+    api = whole = 0.0
+    for i in range(steps):
+        if i % 10 == 0:
+            a = 2 * np.pi * 0.5 * sim.time
+            sim.set_command(p0 + 0.05 * np.array([0.0, np.sin(a), 1 - np.cos(a)]), q0, k, d)
+        t0 = time.perf_counter()
+        js = b.getJointStates(h.robot, sim._movable)
+        q9, dq9 = [s[0] for s in js], [s[1] for s in js]
+        b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
+        b.getJointState(h.robot, h.hand_link)
+        b.calculateJacobian(h.robot, h.hand_link, sim._hand_origin_in_com, q9, sim._zeros9,
+                            sim._zeros9)  # fmt: skip
+        b.calculateInverseDynamics(h.robot, q9, dq9, sim._zeros9)
+        if i % every == 0:
+            b.calculateMassMatrix(h.robot, q9)
+        b.setJointMotorControlArray(h.robot, sim._arm, pybullet.TORQUE_CONTROL,
+                                    forces=sim.tau.tolist())  # fmt: skip
+        t1 = time.perf_counter()
+        sim.step(1)
+        api += t1 - t0
+        whole += time.perf_counter() - t1
+    sim.close()
+    return api / steps * 1e6, physics[0] / steps * 1e6, whole / steps * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
@@ -96,6 +144,12 @@ def main() -> None:
         f" {1e6 / ctrl_cpu:5.0f} us CPU per step"
     )
     print(f"torque-saturated steps while tracking: {sat}")
+    api, physics, whole = api_floor(args.seconds)
+    print(
+        f"per step: physics {physics:.0f} us + pybullet calls {api:.0f} us = a floor of "
+        f"{1e3 / (physics + api):.1f}x real time for any Python controller on this API; the "
+        f"whole SimRobot step {whole:.0f} us ({1e3 / whole:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -32,9 +32,9 @@ def learn_python() -> Path:
     return LEARN_PYTHON
 
 
-def run_learn(*args: str, timeout: float = 600) -> dict:
+def run_learn(*args: str, home: Path, timeout: float = 600) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    env.update(HF_HUB_OFFLINE="1", HF_HOME=str(Path(args[-1]).parent / "hf"), MPLBACKEND="Agg")
+    env.update(HF_HUB_OFFLINE="1", HF_HOME=str(home / "hf"), MPLBACKEND="Agg")
     proc = subprocess.run(
         [str(learn_python()), *args], capture_output=True, text=True, timeout=timeout, env=env
     )
@@ -66,7 +66,7 @@ def test_robomimic_loads_the_hdf5_at_its_defaults(tmp_path: Path) -> None:
     assert export_main([*common, "-o", str(tmp_path / "h5"), "--format", "hdf5"]) == 0
     assert export_main([*common, "-o", str(tmp_path / "npz")]) == 0
     out = run_learn(str(CHECKS / "check_robomimic.py"), str(tmp_path / "h5" / "dataset.hdf5"),
-                    str(tmp_path / "npz"))  # fmt: skip
+                    str(tmp_path / "npz"), home=tmp_path)  # fmt: skip
     counts = out["robomimic"]
     assert counts["all/valid"] > 0 and counts["all/train"] > counts["all/valid"]
     assert counts["low_dim/train"] == counts["all/train"]
@@ -84,19 +84,14 @@ def test_lerobot_loads_its_export_and_agrees_with_the_npz(tmp_path: Path) -> Non
         [str(tmp_path / "bags"), "--no-progress", "-q", "--rate", "30", "-o", str(tmp_path / "npz")]
     ) == 0
     export = [
-        "-m", "teleimpedance.export", str(tmp_path / "bags"), "--no-progress", "-q",
+        "teleimpedance.export.cli", str(tmp_path / "bags"), "--no-progress", "-q",
         "--rate", "30", "--format", "lerobot", "-o", str(tmp_path / "lr"),
     ]  # fmt: skip
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    env.update(HF_HUB_OFFLINE="1", HF_HOME=str(tmp_path / "hf"))
-    proc = subprocess.run(
-        [str(learn_python()), *export], capture_output=True, text=True, timeout=900, env=env
-    )
-    assert proc.returncode == 0, proc.stderr[-6000:]
+    # The export runs in the learning venv (where lerobot is), in the check's own process.
+    out = run_learn(str(CHECKS / "check_lerobot.py"), str(tmp_path / "lr" / "lerobot"),
+                    str(tmp_path / "npz"), "--", *export, home=tmp_path, timeout=900)  # fmt: skip
     index = json.loads((tmp_path / "lr" / "index.json").read_text())
     assert [d["file"] for d in index["demos"]] == ["lerobot:episode_0", "lerobot:episode_1"]
-    out = run_learn(str(CHECKS / "check_lerobot.py"), str(tmp_path / "lr" / "lerobot"),
-                    str(tmp_path / "npz"))  # fmt: skip
     assert out["lerobot"]["episodes"] == 2
     assert max(out["lerobot"]["image_mae"]) < 0.03
 
@@ -109,21 +104,14 @@ def test_generated_lerobot_dataset_loads_and_equals_the_generated_npz(tmp_path: 
     the index carries the dataset's bounds and statistics, as an export's."""
     argv = ["--demos", "2", "--seed", "4", "--time-limit", "1.5", "--no-progress"]
     assert generate_main([*argv, "-o", str(tmp_path / "npz")]) == 0
-    code = "import sys; from teleimpedance.envs.generate import main; sys.exit(main(sys.argv[1:]))"
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    env.update(HF_HUB_OFFLINE="1", HF_HOME=str(tmp_path / "hf"))
-    proc = subprocess.run(
-        [str(learn_python()), "-c", code, *argv, "--format", "lerobot", "-o", str(tmp_path / "lr")],
-        capture_output=True, text=True, timeout=600, env=env,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-6000:]
+    generate = ["teleimpedance.envs.generate", *argv, "--format", "lerobot", "-o", str(tmp_path / "lr")]
+    out = run_learn(str(CHECKS / "check_lerobot.py"), str(tmp_path / "lr" / "lerobot"),
+                    str(tmp_path / "npz"), "--", *generate, home=tmp_path)  # fmt: skip
     index = json.loads((tmp_path / "lr" / "index.json").read_text())
     assert [d["file"] for d in index["demos"]] == ["lerobot:episode_0", "lerobot:episode_1"]
     npz_index = json.loads((tmp_path / "npz" / "index.json").read_text())
     assert index["action_space"] == npz_index["action_space"]
     assert index["statistics"]["actions"] == npz_index["statistics"]["actions"]
-    out = run_learn(str(CHECKS / "check_lerobot.py"), str(tmp_path / "lr" / "lerobot"),
-                    str(tmp_path / "npz"))  # fmt: skip
     assert out["lerobot"]["episodes"] == 2 and out["lerobot"]["image_mae"] == []
 
 

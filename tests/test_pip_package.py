@@ -113,6 +113,7 @@ def test_pip_install_without_ros_gives_export_plot_and_replay(roscore, test_node
         "pip",
         "install",
         "--disable-pip-version-check",
+        "--no-compile",  # byte-compiling every module of scipy & co. was half of the install time
         "-c",
         str(ROOT / "requirements.txt"),
     ]

@@ -1,10 +1,13 @@
 """Run by tests/test_learning_stacks.py with .venv-learn's python: LeRobotDataset loads a
 ``--format lerobot`` export offline and its frames equal the npz export of the same bags.
-Usage: check_lerobot.py DATASET_ROOT NPZ_DIR. Exits non-zero on failure.
+Usage: check_lerobot.py DATASET_ROOT NPZ_DIR [-- MODULE ARG...]: with ``--``, ``MODULE.main(ARGs)``
+first writes the dataset in this process (lerobot takes about 10 s to import: once, not twice).
+Exits non-zero on failure.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import sys
@@ -15,7 +18,13 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-root, npz_dir = Path(sys.argv[1]), Path(sys.argv[2])
+args = sys.argv[1:]
+if "--" in args:
+    cut = args.index("--")
+    args, (module, *make_argv) = args[:cut], args[cut + 1 :]
+    code = importlib.import_module(module).main(make_argv)
+    assert code == 0, f"{module} {make_argv} returned {code}"
+root, npz_dir = Path(args[0]), Path(args[1])
 ds = LeRobotDataset("local/teleimpedance", root=root)
 extra = json.loads((root / "meta" / "teleimpedance.json").read_text())
 npz = sorted(npz_dir.glob("*.npz"))
