@@ -115,6 +115,9 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
             (t for t, s in probe.status if t_kill <= t <= t_resume and s["holding"]),
             default=t_kill,
         )
+        # The status is stamped on arrival with the last /clock (published every 5 ms): the stop
+        # command's own stamp is the hold's exact start, where teleop issued one.
+        t_hold = min((t for t in probe.stops if t_kill <= t <= t_resume), default=t_hold)
     if name == "teleop":
         t_hold = t_kill + 0.25  # sim_robot's command_timeout
     ee = probe.window(probe.ee, t_hold, t_resume)

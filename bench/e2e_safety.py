@@ -39,10 +39,12 @@ class Probe:
         self.ee: list[tuple[float, np.ndarray]] = []
         self.cmd: list[tuple[float, np.ndarray]] = []
         self.status: list[tuple[float, dict]] = []
+        self.stops: list[float] = []  # stamps of teleop/stop: the exact start of a fault hold
         self.phase = ""
         rospy.Subscriber("/robot/ee_pose", PoseStamped, self.on_ee, queue_size=50)
         rospy.Subscriber("/teleop/command", ImpedanceCommand, self.on_cmd, queue_size=100)
         rospy.Subscriber("/teleop/status", String, self.on_status, queue_size=20)
+        rospy.Subscriber("/teleop/stop", ImpedanceCommand, self.on_stop, queue_size=5)
         rospy.Subscriber("/operator/phase", String, self.on_phase, queue_size=5)
 
     def _t(self) -> float:
@@ -59,6 +61,10 @@ class Probe:
         p = msg.pose.position
         with self.lock:
             self.cmd.append((msg.header.stamp.to_sec(), np.array([p.x, p.y, p.z])))
+
+    def on_stop(self, msg) -> None:
+        with self.lock:
+            self.stops.append(msg.header.stamp.to_sec())
 
     def on_status(self, msg) -> None:
         with self.lock:
