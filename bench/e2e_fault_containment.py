@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -98,9 +99,13 @@ def kill_one(probe: Probe, name: str, others: list[str]) -> dict:
     resumed = wait_until(lambda: following(probe, t_back), 60.0)
     after = {n: node_pid(n) for n in others}
     with probe.lock:
-        # The first status after the node is back that follows the hand again: the resume.
+        # The first status that follows the hand again after the hold: the resume. (It may come
+        # before this poll sees the respawned node registered: the node serves first.)
+        t_first_hold = min(
+            (t for t, s in probe.status if t >= t_kill and s["holding"]), default=math.inf
+        )
         t_resume = min(
-            (t for t, s in probe.status if t >= t_back and not s["holding"]),
+            (t for t, s in probe.status if t > t_first_hold and not s["holding"]),
             default=rospy.get_time(),
         )
         held = [s["reason"] for t, s in probe.status if t_kill <= t <= t_resume and s["holding"]]
