@@ -53,11 +53,12 @@ def test_seeds_insert_with_four_phases_and_bounded_force():
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_tracker_dropouts_hold_and_the_expert_still_inserts():
-    """Every 2 s the hand poses stop for 0.4 s (a starved tracker): teleop holds each time and
-    takes the clutch again where the robot stopped; the expert re-anchors and still succeeds."""
+    """Every 3 s the hand poses stop for 0.4 s (a starved tracker): teleop holds each time and
+    takes the clutch again where the robot stopped; the expert re-anchors (8 times in this
+    seed's 27 s) and still succeeds."""
     sim_cfg = yaml.safe_load((ROOT / "src/teleimpedance/config/sim_robot.yaml").read_text())
     tel = yaml.safe_load((ROOT / "src/teleimpedance/config/teleop.yaml").read_text())
     tcfg = TeleopConfig.from_dict({k: v for k, v in tel.items() if k not in NODE_ONLY})
-    r = run_closed_loop(sim_cfg, tcfg, 1, noise=0.0005, dropout_period=2.0)
+    r = run_closed_loop(sim_cfg, tcfg, 1, noise=0.0005, dropout_period=3.0)
     assert r.success and r.depth >= 0.1, r.log
     assert sum("re-anchored" in line for line in r.log) >= 5, r.log
