@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import threading
 import time
 
 import pytest
@@ -144,6 +145,39 @@ def test_running_nodes_stop_on_sigterm(roscore, start_node):
         text = proc.log_path.read_text(errors="replace")
         proc.stop()
         assert "Traceback" not in text, text[-2000:]
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(120)
+def test_teleop_started_into_a_stream_of_inputs_handles_every_message(test_node, start_node):
+    """As a respawned teleop starts: the device's state already comes at 500 Hz; a message that
+    arrives as the node subscribes finds its state ready (no "bad callback")."""
+    import rospy
+
+    from teleimpedance_msgs.msg import InterfaceState
+
+    pub = rospy.Publisher("/interface/state", InterfaceState, queue_size=10)
+    stop = threading.Event()
+
+    def stream() -> None:
+        msg = InterfaceState(fsr_translational=100, fsr_rotational=100, scaling=0.5)
+        while not stop.is_set():
+            pub.publish(msg)
+            time.sleep(0.002)
+
+    streamer = threading.Thread(target=stream, daemon=True)
+    streamer.start()
+    try:
+        proc = start_node("teleop", name="stream_teleop")
+        wait_for(lambda: pub.get_num_connections() > 0, 60, 0.05)
+        time.sleep(1.0)
+        text = proc.log_text()
+        assert proc.alive(), text[-2000:]
+        assert "bad callback" not in text and "Traceback" not in text, text[-3000:]
+    finally:
+        stop.set()
+        streamer.join(5)
+        pub.unregister()
 
 
 @pytest.mark.integration

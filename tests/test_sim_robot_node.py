@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from typing import Any
@@ -121,6 +122,10 @@ def test_node_publishes_and_follows_commands(test_node, start_node):
         assert abs(p.y - start.position.y) < 0.002 and abs(p.x - start.position.x) < 0.002
         assert latest.get("/clock").clock.to_sec() > c1
         assert proc.alive()
+        # Ctrl-C while the 1 kHz loop publishes: the shutdown closes the topics under it (a
+        # "topic was closed during publish()" traceback once); it ends quietly.
+        assert proc.stop(signal.SIGINT) == 0
+        assert "Traceback" not in proc.log_path.read_text(errors="replace")
     finally:
         for sub in subs:
             sub.unregister()

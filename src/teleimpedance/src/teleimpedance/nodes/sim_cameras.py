@@ -16,7 +16,7 @@ from geometry_msgs.msg import PoseArray, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from teleimpedance.params import ParamReader
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import quiet_at_shutdown, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.sim.cameras import (
     CameraConfigError,
@@ -114,19 +114,20 @@ class SimCamerasNode:
     def spin(self) -> None:
         """Render and publish until shutdown (runs in the calling thread: pybullet stays there)."""
         log_at = time.monotonic() + 10.0
-        while not rospy.is_shutdown():
-            with self._lock:
-                if not self._joints_new:
-                    self._lock.wait(0.1)
-                joints, objects = self._joints, self._objects
-                objects_new = self._objects_new
-                self._joints_new = self._objects_new = False
-            if joints is None:
-                continue
-            self.step(joints, objects if objects_new else None)
-            if time.monotonic() > log_at:
-                log_at = time.monotonic() + 10.0
-                rospy.logdebug("sim_cameras frames so far: %s", self.frames)
+        with quiet_at_shutdown():  # a publish as the shutdown closes the topics
+            while not rospy.is_shutdown():
+                with self._lock:
+                    if not self._joints_new:
+                        self._lock.wait(0.1)
+                    joints, objects = self._joints, self._objects
+                    objects_new = self._objects_new
+                    self._joints_new = self._objects_new = False
+                if joints is None:
+                    continue
+                self.step(joints, objects if objects_new else None)
+                if time.monotonic() > log_at:
+                    log_at = time.monotonic() + 10.0
+                    rospy.logdebug("sim_cameras frames so far: %s", self.frames)
         self.mirror.close()
 
     def step(self, joints: JointState, objects: PoseArray | None) -> int | None:

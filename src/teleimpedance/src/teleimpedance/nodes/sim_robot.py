@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
 from teleimpedance.params import deep_merge, params_from_defaults
-from teleimpedance.ros.node import start_node
+from teleimpedance.ros.node import quiet_at_shutdown, start_node
 from teleimpedance.ros.params import private_params
 from teleimpedance.ros.startup import build_node
 from teleimpedance.sim import scene
@@ -286,42 +286,43 @@ class SimRobotNode:
         wall0 = time.perf_counter()
         sim0 = sim.time
         eps = 0.5 * sim.dt
-        while not rospy.is_shutdown():
-            if self._reset_requested.is_set():
-                self._reset_requested.clear()
-                self.resets += 1
-                seed = self.seed + self.resets if self.seed >= 0 else None
-                sim.reset(seed, keep_time=True)  # the ROS clock never goes backwards
-                rospy.set_param("~episode_seed", -1 if seed is None else seed)
-                self._reset_done.set()
-            self._apply_inputs()
-            sim.step(1)
-            t = sim.time
-            stamp = None
-            if t + eps >= next_clock:
-                stamp = rospy.Time.from_sec(t)
-                clock.clock = stamp
-                self.pub_clock.publish(clock)
-                next_clock += self.clock_period
-                if next_clock < t:
-                    next_clock = t + self.clock_period
-            if t + eps >= next_pub:
-                self._publish(stamp or rospy.Time.from_sec(t))
-                next_pub += self.publish_period
-                if next_pub < t:
-                    next_pub = t + self.publish_period
-            if t + eps >= next_objects:
-                self._publish_objects(stamp or rospy.Time.from_sec(t))
-                next_objects += self.objects_period
-                if next_objects < t:
-                    next_objects = t + self.objects_period
-            if self.real_time:
-                ahead = (t - sim0) / self.rtf - (time.perf_counter() - wall0)
-                if ahead > 0.002:
-                    time.sleep(ahead)
-                elif ahead < -0.5:  # far behind (machine busy): do not try to catch up
-                    wall0 = time.perf_counter()
-                    sim0 = t
+        with quiet_at_shutdown():  # a publish as the shutdown closes the topics
+            while not rospy.is_shutdown():
+                if self._reset_requested.is_set():
+                    self._reset_requested.clear()
+                    self.resets += 1
+                    seed = self.seed + self.resets if self.seed >= 0 else None
+                    sim.reset(seed, keep_time=True)  # the ROS clock never goes backwards
+                    rospy.set_param("~episode_seed", -1 if seed is None else seed)
+                    self._reset_done.set()
+                self._apply_inputs()
+                sim.step(1)
+                t = sim.time
+                stamp = None
+                if t + eps >= next_clock:
+                    stamp = rospy.Time.from_sec(t)
+                    clock.clock = stamp
+                    self.pub_clock.publish(clock)
+                    next_clock += self.clock_period
+                    if next_clock < t:
+                        next_clock = t + self.clock_period
+                if t + eps >= next_pub:
+                    self._publish(stamp or rospy.Time.from_sec(t))
+                    next_pub += self.publish_period
+                    if next_pub < t:
+                        next_pub = t + self.publish_period
+                if t + eps >= next_objects:
+                    self._publish_objects(stamp or rospy.Time.from_sec(t))
+                    next_objects += self.objects_period
+                    if next_objects < t:
+                        next_objects = t + self.objects_period
+                if self.real_time:
+                    ahead = (t - sim0) / self.rtf - (time.perf_counter() - wall0)
+                    if ahead > 0.002:
+                        time.sleep(ahead)
+                    elif ahead < -0.5:  # far behind (machine busy): do not try to catch up
+                        wall0 = time.perf_counter()
+                        sim0 = t
         sim.close()
 
 

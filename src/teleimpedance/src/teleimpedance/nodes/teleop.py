@@ -123,6 +123,11 @@ class TeleopNode:
         self.cmd_msg = ImpedanceCommand()
         self.cmd_msg.header.frame_id = self.base_frame
 
+        # Before the subscribers: a respawned teleop gets messages as soon as it subscribes.
+        self.started = time.monotonic()
+        self.last_rx: dict[str, float] = {}
+        self.last_missing: tuple[str, ...] = ()
+        self.last_waiting_report = -1e9
         # The two inputs a node's death cuts: when the last publisher's connection closes, the
         # input is stale at once (the watchdog looks at 50 Hz), not after its timeout.
         self.sources = {
@@ -139,10 +144,6 @@ class TeleopNode:
         rospy.Subscriber("robot/ee_pose", PoseStamped, self.on_robot_pose, queue_size=1)
         rospy.Subscriber("robot/wrench", WrenchStamped, self.on_wrench, queue_size=1)
         self.timer = periodic(self.watchdog_period, self.on_timer)
-        self.started = time.monotonic()
-        self.last_rx: dict[str, float] = {}
-        self.last_missing: tuple[str, ...] = ()
-        self.last_waiting_report = -1e9
         self.waiting_timer = threading.Thread(target=self.report_waiting_loop, daemon=True)
         self.waiting_timer.start()
 

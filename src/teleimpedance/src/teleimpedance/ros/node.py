@@ -16,11 +16,12 @@ finishes its call and ``rospy.spin`` or the node's loop ends.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import rosgraph
@@ -84,19 +85,28 @@ def start_node(
     return args
 
 
+@contextlib.contextmanager
+def quiet_at_shutdown() -> Iterator[None]:
+    """Around code that publishes while the node may be shutting down (a timer's callback, a
+    node's own loop): a publish just after the shutdown closed the topic raises ``ROSException``
+    ("topic was closed during publish()"), which is no error then; it ends the block quietly.
+    rospy closes the topics in a pre-shutdown hook, before ``is_shutdown()`` turns true: hence
+    ``is_shutdown_requested``."""
+    try:
+        yield
+    except rospy.ROSException:
+        if not (rospy.is_shutdown() or rospy.core.is_shutdown_requested()):
+            raise
+
+
 def periodic(period: float, callback: Callable[[Any], None]) -> rospy.Timer:
-    """A ``rospy.Timer`` every ``period`` [s] whose callback may race the node's shutdown: a
-    publish from the timer's thread just after the shutdown closed the topic raises
-    ``ROSException`` ("publish() to a closed topic"), which is no error then. ``reset=True``: a
-    replayed bag's clock jumps back at each loop, which ends a plain timer's thread
-    (``ROSTimeMovedBackwardsException``)."""
+    """A ``rospy.Timer`` every ``period`` [s] whose callback may race the node's shutdown
+    (:func:`quiet_at_shutdown`). ``reset=True``: a replayed bag's clock jumps back at each loop,
+    which ends a plain timer's thread (``ROSTimeMovedBackwardsException``)."""
 
     def guarded(event: Any) -> None:
-        try:
+        with quiet_at_shutdown():
             callback(event)
-        except rospy.ROSException:
-            if not rospy.is_shutdown():
-                raise
 
     return rospy.Timer(rospy.Duration(period), guarded, reset=True)
 
