@@ -479,14 +479,18 @@ def test_a_lost_publisher_makes_its_input_stale_at_once(source, reason):
         core.on_source_lost(0.3, "robot/ee_pose")
 
 
-def test_tracking_lost_while_following_stops_without_braking():
+def test_tracking_lost_while_following_stops_damped_at_the_operators_stiffness():
     core = make_core()
     run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state())
     out = feed(core, 0.31, hand_at(0.031), state(), tracking=False)
     assert out.reason == "tracking lost" and out.stop
-    assert np.allclose(out.stiffness, [150.0] * 3 + [10.0] * 3)
-    assert np.allclose(damping_ratio(out.stiffness, out.damping), 0.707)
-    assert not feed(core, 0.32, hand_at(0.032), state(), tracking=False).stop
+    assert np.allclose(out.stiffness, [150.0] * 3 + [10.0] * 3)  # no stiff brake
+    assert np.allclose(damping_ratio(out.stiffness, out.damping), 3.0)  # but damped
+    held = feed(core, 0.32, hand_at(0.032), state(), tracking=False)
+    assert not held.stop and np.allclose(damping_ratio(held.stiffness, held.damping), 3.0)
+    assert not feed(core, 0.33, hand_at(0.033), state()).holding  # tracked again: follows ...
+    back = feed(core, 0.34, hand_at(0.034), state())
+    assert np.allclose(damping_ratio(back.stiffness, back.damping), 0.707)  # ... damped as before
     # The operator's stiffness rises while held ...
     core = make_core(stiffness_rate_translational=1e6)
     run_until(core, 0.0, 0.3, lambda t: hand_at(0.1 * t), lambda t: state(fsr_t=2000))

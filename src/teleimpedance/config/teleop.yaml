@@ -41,7 +41,7 @@ reengage_after_fault: true     # after a disconnect or a stale state/pose (a nod
 fault_hold_max_offset: 0.03    # [m] a fault hold stops at p_ee - F_ext/k; this bounds F_ext/k per axis
 fault_stop_stiffness_translational: 1000.0  # [N/m] a fault while following brakes with at least this (capped at fsr_translational.k_max; 0: the operator's)
 fault_stop_stiffness_rotational: 30.0       # [Nm/rad] the same for rx/ry/rz (capped at fsr_rotational.k_max)
-fault_stop_damping_ratio: 3.0               # [1] damping ratio of that braking hold (overdamped: no overshoot)
+fault_stop_damping_ratio: 3.0               # [1] damping ratio of a fault stop while following, the brake's and a tracking lost's (overdamped: no overshoot)
 
 haptic_deadband: 2.0           # [N] contact force without vibration
 haptic_saturation: 30.0        # [N] contact force at full vibration

@@ -24,10 +24,10 @@ Maths (DESIGN.md 4-6):
   a contact does not make it sag or jump. The command goes there at once (it moves back to
   where the robot is, so the robot brakes instead of running on), and when the robot was
   following, that first command is flagged :attr:`TeleopOutput.stop`: the robot side applies
-  it at once, without its target filter. When a node or the link died (the latching faults)
-  the stop also brakes stiffly: from the stop until the operator re-engages the stiffness is
-  at least ``fault_stop_stiffness_*`` (the deflection above computed with it) and the damping
-  ratio ``fault_stop_damping_ratio``. Any fault hold keeps at least the stiffness it stopped
+  it at once, without its target filter, and the damping ratio is ``fault_stop_damping_ratio``
+  until the robot follows again. When a node or the link died (the latching faults) the stop
+  also brakes stiffly: from the stop until the operator re-engages the stiffness is at least
+  ``fault_stop_stiffness_*`` (the deflection above computed with it). Any fault hold keeps at least the stiffness it stopped
   with until the operator engages again (a softer spring would let a loaded robot sag or
   rise); then the stiffness returns to the FSRs' at its rate limit. Each transition between
   holding (with its reason) and running is reported once in :attr:`TeleopOutput.events`. The
@@ -171,6 +171,7 @@ class TeleopCore:
         self._force = np.zeros(3)
         self._fault_hold: Pose | None = None
         self._braking = False  # a node or the link died while following: stiff until re-engaged
+        self._damped = False  # a fault stopped the robot while following: damped until it follows
         self._hold_stiffness: np.ndarray | None = None  # the least stiffness until re-engaged
         self._stop_stiffness = np.array(
             [min(config.fault_stop_stiffness_translational, config.fsr_translational.k_max)] * 3
@@ -376,6 +377,7 @@ class TeleopCore:
             # After a node or the link died, also brake stiffly.
             stop = self._engaged
             self._braking = self._braking or (stop and reason in LATCHING_FAULTS)
+            self._damped = self._damped or stop
             floor = self._stop_stiffness if self._braking else stiffness
             if self._hold_stiffness is not None:
                 floor = np.maximum(floor, self._hold_stiffness)
@@ -384,7 +386,10 @@ class TeleopCore:
             # Until the operator engages again the stiffness does not fall below the stop's: the
             # held robot stays put whatever its load (a softer spring would let it sag or rise).
             stiffness = self._shaper.raise_to(self._hold_stiffness)
-        if self._braking:
+        if self._damped:
+            # Every fault stop from a moving robot is damped, the short tracking lost too: at the
+            # operator's soft stiffness an underdamped stop runs on (SimRobot from 0.1 m/s at
+            # 150 N/m: 6.8 mm at ratio 0.707, 2.4 mm at ratio 3).
             damping_ratio = c.fault_stop_damping_ratio
         if begins:
             self._fault_hold = self._stop_pose(t, stiffness)
@@ -394,7 +399,7 @@ class TeleopCore:
             target = self._fault_hold if reason in FAULTS else self._command
         else:
             assert self._hand is not None
-            self._braking = False
+            self._braking = self._damped = False
             self._hold_stiffness = None
             if not self._engaged:
                 self._hand0 = self._hand
