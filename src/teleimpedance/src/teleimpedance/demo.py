@@ -101,17 +101,20 @@ def ros_env(master_port: int, ros_home: Path) -> dict[str, str]:
 
 
 def wait_master(uri: str, timeout: float) -> None:
+    """Until the master at ``uri`` answers and the launch's parameters are on it: a node of this
+    process started before ``/use_sim_time`` is set would run on the wall clock, not the sim's."""
     import rosgraph
 
     master = rosgraph.Master("/demo_wait", master_uri=uri)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
-            master.getPid()
-            return
+            if master.hasParam("/use_sim_time"):
+                return
         except Exception:
-            time.sleep(0.2)
-    raise TimeoutError(f"no ROS master at {uri} after {timeout} s")
+            pass  # not up yet
+        time.sleep(0.2)
+    raise TimeoutError(f"no ROS master with the launch's parameters at {uri} after {timeout} s")
 
 
 def start_scripted_session(launch_args: Sequence[str], log: Path, ros_home: Path) -> Launch:
