@@ -5,7 +5,7 @@ done with the paper's four impedance phases and a bounded contact force.
 
 One seeded run is in the default suite (about 90 s wall time on 2 shared cores: the system runs at
 real time); ``bench/e2e_demo_seeds.py`` runs all five seeds with the same checks, and
-``tests/test_e2e_core_loop.py`` checks the expert over two seeds (a third through tracker
+``tests/test_e2e_core_loop.py`` checks the expert on seed 0 (seed 1 through tracker
 dropouts) against the real physics without the camera/ROS transport.
 
 Contact-force bound: the expert pushes at most ``max_push`` (12 mm) ahead of the hand at the

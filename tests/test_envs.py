@@ -12,8 +12,9 @@ from gymnasium.utils.env_checker import check_env
 from teleimpedance.action_space import ACTION_DIM, ActionSpace
 from teleimpedance.envs import ENV_ID
 from teleimpedance.envs.generate import expert_episode
-from teleimpedance.envs.peg_in_hole import LOW_DIM_OBS, PegInHoleEnv
+from teleimpedance.envs.peg_in_hole import LOW_DIM_OBS, PegInHoleEnv, load_teleop_config
 from teleimpedance.export.replay import replay
+from teleimpedance.operator.phases import phase_sequence, shows_four_phases, stiffness_levels
 
 SEED = 3
 # One expert episode takes 1-3 s on an idle 2-core machine and minutes on a saturated one.
@@ -85,6 +86,16 @@ def test_the_scripted_expert_inserts_the_peg_through_the_environment(expert_demo
     # the quaternion of consecutive actions never jumps sign
     q = a["actions/pose"][:, 3:]
     assert np.all(np.sum(q[1:] * q[:-1], axis=1) > 0.9)
+    # the paper's four impedance phases and requirements, as on a recorded demo
+    assert demo.metadata["impedance_requirements"]["passed"] is True, demo.metadata
+    tel = load_teleop_config()
+    levels = stiffness_levels(
+        a["actions/stiffness"],
+        (tel.fsr_translational.k_min, tel.fsr_translational.k_max),
+        (tel.fsr_rotational.k_min, tel.fsr_rotational.k_max),
+    )
+    runs = phase_sequence(levels, (a["time"] - a["time"][0]) / 1e9)
+    assert shows_four_phases(runs), runs
 
 
 def test_environment_physics_equals_replay(expert_demo):

@@ -1,8 +1,9 @@
 """The per-demonstration check of the paper's four impedance requirements: segmentation from
 gripper, peg and hole; verdicts against the YAML's thresholds; the CLI; the export's metadata,
 index.json, HDF5 attributes and the Fig. 4 plot carry it. (The scripted demonstrations pass it:
-tests/test_e2e_core_loop.py over two seeds with the real physics, tests/test_e2e_demo.py on the
-ROS end-to-end dataset; both also fail the same demonstration with its carry at low stiffness.)"""
+tests/test_e2e_core_loop.py on seed 0 with the real physics, tests/test_envs.py on seed 3
+through the environment, tests/test_e2e_demo.py on the ROS end-to-end dataset; the first and
+the last also fail the same demonstration with its carry at low stiffness.)"""
 
 from __future__ import annotations
 
