@@ -4,15 +4,19 @@ Run: ``./catkin_ws.sh run python bench/tracking_cpu_time.py [--poses 40] [--repe
 
 The thread's CPU time (``time.thread_time``) instead of the wall clock, so a machine shared with
 other work inflates both sides less than it does wall time (caches are still shared: say the
-load). Independent poses at 0.4-0.8 m (acquisition: the full search every frame), supersampled
-renders, 640x480 (fx 600) and 320x240 (fx 300), cluttered and plain backgrounds; the fastest of
-``--repeats`` per frame, interleaved.
+load). Supersampled renders, 640x480 (fx 600) and 320x240 (fx 300), cluttered and plain
+backgrounds, two modes: ``acquisition`` (independent poses at 0.4-0.8 m, the tracker reset before
+each: the full search every frame) and ``tracking`` (a continuous motion at 30 fps, 0.5 m/s and
+90 deg/s, the tracker keeping its history). The fastest of ``--repeats`` per frame, bare and
+tracker interleaved (a tracking sequence is replayed from the start for each repeat, so every
+frame sees the same history).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import time
 
 import cv2
@@ -24,14 +28,48 @@ from teleimpedance.tracking.render import CameraEffects, WebcamRenderer, random_
 from teleimpedance.tracking.tracker import CubeTracker, TrackerConfig
 
 
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def time_frames(
+    tracker: CubeTracker, frames: list[np.ndarray], K: np.ndarray, repeats: int, history: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the fastest bare ``detectMarkers`` and the fastest ``process`` [s] (thread
+    CPU time); ``history``: the frames are one sequence at 30 fps (else each is acquired)."""
+    D = np.zeros(5)
+    bare = np.full(len(frames), np.inf)
+    full = np.full(len(frames), np.inf)
+    for _ in range(repeats):
+        tracker.reset()
+        for k, img in enumerate(frames):
+            t0 = time.thread_time()
+            tracker.detector.detectMarkers(img)
+            bare[k] = min(bare[k], time.thread_time() - t0)
+            if not history:
+                tracker.reset()
+            t0 = time.thread_time()
+            tracker.process(img, K, D, k / tc.FPS)
+            full[k] = min(full[k], time.thread_time() - t0)
+    return bare, full
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--poses", type=int, default=40)
+    parser.add_argument("--poses", type=int, default=40, help="frames per case")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     cube = build_cube()
-    print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
+    print(f"{_cpu_model()}; load average at start {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
+    worst = 0.0
     for width, fx in ((640, 600.0), (320, 300.0)):
         K = tc.camera(width, fx)
         height = width * 3 // 4
@@ -40,28 +78,22 @@ def main(argv: list[str] | None = None) -> int:
             poses = random_view_poses(
                 args.poses, 3, K, width, height, tc._centre_I(cube), (0.4, 0.8), 40
             )
-            frames = [r.render(T, CameraEffects()) for T in poses]
-            tracker = CubeTracker(cube, tc.T_WhC, TrackerConfig(filter="none"))
-            bare, full = [], []
-            for img in frames:
-                b = t = np.inf
-                for _ in range(args.repeats):
-                    t0 = time.thread_time()
-                    tracker.detector.detectMarkers(img)
-                    b = min(b, time.thread_time() - t0)
-                    tracker.reset()
-                    t0 = time.thread_time()
-                    tracker.process(img, K, np.zeros(5), 0.0)
-                    t = min(t, time.thread_time() - t0)
-                bare.append(b)
-                full.append(t)
-            print(
-                f"{width}x{height} {'cluttered' if clutter else 'plain':<9}: bare detect "
-                f"{1e3 * np.mean(bare):.2f} ms, tracker {1e3 * np.mean(full):.2f} ms, ratio "
-                f"{np.mean(full) / np.mean(bare):.2f} (medians {np.median(full) / np.median(bare):.2f})",
-                flush=True,
-            )
-    print("target: ratio <= 1.3 at both resolutions")
+            rng = np.random.default_rng(2)
+            motion = [f.T_CI for f in tc.trajectory(0.5, 90.0)(r, rng, args.poses)]
+            for mode, Ts, history in (("acquisition", poses, False), ("tracking", motion, True)):
+                frames = [r.render(T, CameraEffects()) for T in Ts]
+                tracker = CubeTracker(cube, tc.T_WhC, TrackerConfig(filter="none"))
+                bare, full = time_frames(tracker, frames, K, args.repeats, history)
+                ratio = float(np.mean(full) / np.mean(bare))
+                worst = max(worst, ratio)
+                print(
+                    f"{width}x{height} {'cluttered' if clutter else 'plain':<9} {mode:<11}: "
+                    f"bare detect {1e3 * np.mean(bare):.2f} ms, tracker {1e3 * np.mean(full):.2f}"
+                    f" ms (+{1e3 * np.mean(full - bare):.2f}), ratio {ratio:.2f} (medians "
+                    f"{np.median(full) / np.median(bare):.2f})",
+                    flush=True,
+                )
+    print(f"worst ratio {worst:.2f}; target: <= 1.3 at both resolutions, acquisition and tracking")
     return 0
 
 

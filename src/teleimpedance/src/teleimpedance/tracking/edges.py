@@ -440,6 +440,30 @@ def border_white_cells(bits: np.ndarray) -> np.ndarray:
     )
 
 
+@nb.njit(cache=True, nogil=True)
+def _corner_offset_directions(corners: np.ndarray) -> np.ndarray:
+    """How each corner of M quads (M, 4, 2) moves when all four sides move 1 px outwards along
+    their normals: v with v . n_prev = v . n_next = 1 (the two sides meeting at the corner)."""
+    m = corners.shape[0]
+    normals = np.empty((4, 2))
+    v = np.empty((m, 4, 2))
+    for k in range(m):
+        for i in range(4):  # side i: corner i -> i + 1, its outward normal
+            sx = corners[k, (i + 1) % 4, 0] - corners[k, i, 0]
+            sy = corners[k, (i + 1) % 4, 1] - corners[k, i, 1]
+            length = max(math.sqrt(sx * sx + sy * sy), 1e-9)
+            normals[i, 0], normals[i, 1] = sy / length, -sx / length
+        for i in range(4):
+            p = (i + 3) % 4
+            px, py, qx, qy = normals[p, 0], normals[p, 1], normals[i, 0], normals[i, 1]
+            det = px * qy - py * qx
+            if abs(det) < 1e-6:
+                det = 1e-6
+            v[k, i, 0] = (qy - py) / det
+            v[k, i, 1] = (px - qx) / det
+    return v
+
+
 def refine_markers_by_strips(
     gray: np.ndarray,
     corners: np.ndarray,
@@ -466,42 +490,56 @@ def refine_markers_by_strips(
     w = np.asarray(white, dtype=np.uint8)
     if w.ndim != 3 or w.shape[:2] != (c.shape[0], 4):
         raise ValueError(f"white must be (M, 4, n) for M = {c.shape[0]} markers, got {w.shape}")
+    return _refine_two_passes(gray, c, w, float(max_shift), float(min_side))
+
+
+@nb.njit(
+    nb.float64[:, :, ::1](
+        _IMAGE, _CORNERS, nb.types.Array(nb.uint8, 3, "A", readonly=True), nb.float64, nb.float64
+    ),
+    cache=True,
+    nogil=True,
+)
+def _refine_two_passes(
+    gray: np.ndarray, c: np.ndarray, w: np.ndarray, max_shift: float, min_side: float
+) -> np.ndarray:
+    """:func:`refine_markers_by_strips` after its checks, compiled as a whole: as numpy array
+    operations its glue (masks, the offset's least squares) cost more than both passes."""
+    m = c.shape[0]
+    n = w.shape[2] + 2
     # The half-cell offset from the strip centre to the edge is measured with the corners'
     # homography: a second pass, from the first pass' corners, removes the detector's error in it.
-    done = np.zeros(c.shape[0], np.uint8)
-    n = w.shape[2] + 2
-    once = _refine_strips(gray, c, w, n, float(max_shift), float(min_side), done)
+    done = np.zeros(m, np.uint8)
+    once = _refine_strips(gray, c, w, n, max_shift, min_side, done)
     if not done.any():  # all too thin for the strips (far, small image): the level fit
-        return _refine(gray, c, 10, 0.2, float(max_shift), float(min_side))
+        return _refine(gray, c, 10, 0.2, max_shift, min_side)
     done[:] = 0
-    twice = _refine_strips(gray, once, w, n, float(max_shift), float(min_side), done)
+    twice = _refine_strips(gray, once, w, n, max_shift, min_side, done)
     # The shift limit holds against the detector's corners.
-    moved = np.hypot(twice[..., 0] - c[..., 0], twice[..., 1] - c[..., 1]) > max_shift
-    twice[moved] = c[moved]
-    rest = done == 0
-    if rest.any():
-        # Markers seen too edge-on (or too small) for the strips: the half-way level fit, its
-        # edges moved by the offset that the tone curve and blur give it in this image, as
-        # measured on the markers the strips did refine (both fits of the same edges).
-        level = _refine(gray, c, 10, 0.2, float(max_shift), float(min_side))
-        v = _corner_offset_directions(level)
-        d = (level[~rest] - twice[~rest]).reshape(-1, 2)
-        vv = v[~rest].reshape(-1, 2)
-        offset = float(np.sum(d * vv) / max(float(np.sum(vv * vv)), 1e-9))
-        twice[rest] = level[rest] - offset * v[rest]
+    for k in range(m):
+        for i in range(4):
+            if math.hypot(twice[k, i, 0] - c[k, i, 0], twice[k, i, 1] - c[k, i, 1]) > max_shift:
+                twice[k, i, 0] = c[k, i, 0]
+                twice[k, i, 1] = c[k, i, 1]
+    if done.all():
+        return twice
+    # Markers seen too edge-on (or too small) for the strips: the half-way level fit, its
+    # edges moved by the offset that the tone curve and blur give it in this image, as
+    # measured on the markers the strips did refine (both fits of the same edges).
+    level = _refine(gray, c, 10, 0.2, max_shift, min_side)
+    v = _corner_offset_directions(level)
+    num = 0.0
+    den = 0.0
+    for k in range(m):
+        if done[k]:
+            for i in range(4):
+                vx, vy = v[k, i, 0], v[k, i, 1]
+                num += (level[k, i, 0] - twice[k, i, 0]) * vx + (level[k, i, 1] - twice[k, i, 1]) * vy
+                den += vx * vx + vy * vy
+    offset = num / max(den, 1e-9)
+    for k in range(m):
+        if not done[k]:
+            for i in range(4):
+                twice[k, i, 0] = level[k, i, 0] - offset * v[k, i, 0]
+                twice[k, i, 1] = level[k, i, 1] - offset * v[k, i, 1]
     return twice
-
-
-def _corner_offset_directions(corners: np.ndarray) -> np.ndarray:
-    """How each corner of M quads (M, 4, 2) moves when all four sides move 1 px outwards along
-    their normals: v with v . n_prev = v . n_next = 1 (the two sides meeting at the corner)."""
-    side = np.roll(corners, -1, axis=1) - corners  # side i: corner i -> i + 1
-    length = np.linalg.norm(side, axis=2, keepdims=True)
-    n = np.stack([side[..., 1], -side[..., 0]], axis=-1) / np.maximum(length, 1e-9)
-    n_prev = np.roll(n, 1, axis=1)
-    A = np.stack([n_prev, n], axis=-2)  # (M, 4, 2, 2): rows n_prev, n_next
-    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
-    det = np.where(np.abs(det) < 1e-6, 1e-6, det)
-    vx = (A[..., 1, 1] - A[..., 0, 1]) / det
-    vy = (A[..., 0, 0] - A[..., 1, 0]) / det
-    return np.stack([vx, vy], axis=-1)
