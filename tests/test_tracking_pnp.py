@@ -12,6 +12,7 @@ from teleimpedance.tracking.geometry import T_from_rvec_tvec, make_T, pose_error
 from teleimpedance.tracking.pnp import (
     MAX_ITERATIONS,
     candidate_rms,
+    ippe_square,
     refine_pose,
     squared_residuals,
     undistort_points,
@@ -127,3 +128,35 @@ def test_edge_refinement_takes_read_only_strided_images_and_rejects_bad_ones():
         refine_corners_by_edges(img.astype(np.float32), rough)
     with pytest.raises(ValueError, match="samples"):
         refine_corners_by_edges(img, rough, samples=2)
+
+
+def test_ippe_square_gives_opencvs_two_poses_and_errors():
+    """2000 random views, 0.3-1.5 m, up to nearly edge-on and facing away, 0.3 px noise: the
+    compiled IPPE equals ``solvePnPGeneric(SOLVEPNP_IPPE_SQUARE)``, poses and errors, best
+    first (the tracker's replacement for one OpenCV call per marker)."""
+    h = 0.02
+    obj = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+    rng = np.random.default_rng(0)
+    views = []
+    for _ in range(2000):
+        euler = [180 + rng.normal(0, 40), rng.normal(0, 40), rng.uniform(0, 360)]
+        p = [rng.uniform(-0.15, 0.15), rng.uniform(-0.1, 0.1), rng.uniform(0.3, 1.5)]
+        T = make_T(Rotation.from_euler("xyz", euler, degrees=True), p)
+        img = cv2.projectPoints(obj, *rvec_tvec_from_T(T), K, np.zeros(5))[0].reshape(4, 2)
+        views.append(img + rng.normal(0.0, 0.3, (4, 2)))
+    Ts, errs, ok = ippe_square(obj, np.array(views), K)
+    assert ok.all()
+    for k, img in enumerate(views):
+        n, rvecs, tvecs, e = cv2.solvePnPGeneric(
+            obj, img, K, np.zeros(5), flags=cv2.SOLVEPNP_IPPE_SQUARE
+        )
+        assert n == 2
+        order = np.argsort(e.ravel(), kind="stable")
+        for s, i in enumerate(order):
+            np.testing.assert_allclose(Ts[k, s], T_from_rvec_tvec(rvecs[i], tvecs[i]), atol=1e-7)
+            assert errs[k, s] == pytest.approx(float(e.ravel()[i]), abs=1e-7)
+    # the planar ambiguity itself: the second pose differs from the first
+    assert np.median([pose_error(Ts[k, 0], Ts[k, 1])[1] for k in range(len(views))]) > 5.0
+    # a degenerate quad (all corners on one line) has no solution, and raises nothing
+    _, _, ok = ippe_square(obj, np.array([[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]]), K)
+    assert not ok[0]

@@ -40,17 +40,6 @@ def T_from_rvec_tvec(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     return T
 
 
-def transforms_from_rvecs_tvecs(rvecs: np.ndarray, tvecs: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) transforms from N rotation vectors [rad] and translations [m], (N, 3) each
-    (one scipy call for all: the per-frame path converts several IPPE solutions at once)."""
-    rvecs = np.asarray(rvecs, dtype=np.float64).reshape(-1, 3)
-    T = np.zeros((len(rvecs), 4, 4))
-    T[:, :3, :3] = Rotation.from_rotvec(rvecs).as_matrix()
-    T[:, :3, 3] = np.asarray(tvecs, dtype=np.float64).reshape(-1, 3)
-    T[:, 3, 3] = 1.0
-    return T
-
-
 def rvec_tvec_from_T(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """OpenCV's (rvec, tvec), each a float64 (3, 1) array, from a 4x4 transform."""
     rvec = cv2.Rodrigues(np.ascontiguousarray(T[:3, :3], dtype=np.float64))[0]

@@ -223,3 +223,303 @@ def refine_pose(
         if converged:
             break
     return T, squared_residuals(obj, pix, K, T)
+
+
+@nb.njit(cache=True, nogil=True)
+def _solve3(A: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """x = A^-1 b for a 3x3 ``A`` by Cramer's rule (the normal equations of a translation)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    if det == 0.0:
+        return math.nan, math.nan, math.nan
+    x0 = (
+        b[0] * c00
+        + A[0, 1] * (b[2] * A[1, 2] - b[1] * A[2, 2])
+        + A[0, 2] * (b[1] * A[2, 1] - b[2] * A[1, 1])
+    ) / det
+    x1 = (
+        A[0, 0] * (b[1] * A[2, 2] - b[2] * A[1, 2])
+        + b[0] * c01
+        + A[0, 2] * (b[2] * A[1, 0] - b[1] * A[2, 0])
+    ) / det
+    x2 = (
+        A[0, 0] * (b[2] * A[1, 1] - b[1] * A[2, 1])
+        + A[0, 1] * (b[1] * A[2, 0] - b[2] * A[1, 0])
+        + b[0] * c02
+    ) / det
+    return x0, x1, x2
+
+
+@nb.njit(cache=True, nogil=True)
+def _ippe_one(obj: np.ndarray, uv: np.ndarray, Ts: np.ndarray) -> bool:
+    """Both IPPE poses (Collins and Bartoli 2014) of a planar square into ``Ts`` (2, 4, 4).
+
+    ``obj`` (4, 3): the corners in the marker frame (z = 0, centred on the origin); ``uv``
+    (4, 2): their normalised image points. The exact homography of the four points gives the
+    image point v and the Jacobian J of the plane-to-image map at the origin; with Rv turning
+    the optical axis onto the ray through v, B^-1 J = R22 / t_z for the top-left 2x2 block R22
+    of Rv^T R, and the third row of that block's columns is known up to a sign: the two poses.
+    Each translation is the linear least-squares fit of the projection equations."""
+    A = np.zeros((8, 8))
+    rhs = np.zeros(8)
+    for k in range(4):
+        x, y, u, v = obj[k, 0], obj[k, 1], uv[k, 0], uv[k, 1]
+        A[2 * k, 0], A[2 * k, 1], A[2 * k, 2], A[2 * k, 6], A[2 * k, 7] = x, y, 1.0, -u * x, -u * y
+        r = 2 * k + 1
+        A[r, 3], A[r, 4], A[r, 5], A[r, 6], A[r, 7] = x, y, 1.0, -v * x, -v * y
+        rhs[2 * k], rhs[r] = u, v
+    if abs(np.linalg.det(A)) < 1e-300:
+        return False
+    h = np.linalg.solve(A, rhs)
+    px, py = h[2], h[5]  # the image of the origin
+    j00, j01 = h[0] - h[6] * px, h[1] - h[7] * px
+    j10, j11 = h[3] - h[6] * py, h[4] - h[7] * py
+    # Image corners on one line (no view of a square; OpenCV finds no solution either).
+    if abs(j00 * j11 - j01 * j10) <= 1e-9 * (j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11):
+        return False
+    # Rv: the rotation about an axis in the image plane that turns e_z onto the ray (px, py, 1).
+    norm = math.sqrt(px * px + py * py + 1.0)
+    dx, dy, dz = px / norm, py / norm, 1.0 / norm
+    s2 = dx * dx + dy * dy
+    Rv = np.eye(3)
+    if s2 > 1e-24:
+        # Rodrigues with unit axis (-dy, dx, 0) / sin and cos = dz: R = cI + (1 - c) a a^T + s [a]x.
+        f = (1.0 - dz) / s2
+        Rv[0, 0], Rv[0, 1], Rv[0, 2] = dz + f * dy * dy, -f * dx * dy, dx
+        Rv[1, 0], Rv[1, 1], Rv[1, 2] = -f * dx * dy, dz + f * dx * dx, dy
+        Rv[2, 0], Rv[2, 1], Rv[2, 2] = -dx, -dy, dz
+    # B = [I2 | -v] Rv[:, :2]; A2 = B^-1 J.
+    b00, b01 = Rv[0, 0] - px * Rv[2, 0], Rv[0, 1] - px * Rv[2, 1]
+    b10, b11 = Rv[1, 0] - py * Rv[2, 0], Rv[1, 1] - py * Rv[2, 1]
+    det = b00 * b11 - b01 * b10
+    if abs(det) < 1e-300:
+        return False
+    a00 = (b11 * j00 - b01 * j10) / det
+    a01 = (b11 * j01 - b01 * j11) / det
+    a10 = (-b10 * j00 + b00 * j10) / det
+    a11 = (-b10 * j01 + b00 * j11) / det
+    # Its largest singular value is 1 / t_z: R22 = A2 / gamma.
+    ss = a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11
+    dd = a00 * a11 - a01 * a10
+    gamma = math.sqrt(0.5 * (ss + math.sqrt(max(ss * ss - 4.0 * dd * dd, 0.0))))
+    if not gamma > 0.0:
+        return False
+    r00, r01, r10, r11 = a00 / gamma, a01 / gamma, a10 / gamma, a11 / gamma
+    # The third row (b0, b1) of the first two columns: b b^T = I - R22^T R22.
+    q00 = 1.0 - r00 * r00 - r10 * r10
+    q01 = -r00 * r01 - r10 * r11
+    q11 = 1.0 - r01 * r01 - r11 * r11
+    c0 = math.sqrt(max(q00, 0.0))
+    c1 = math.sqrt(max(q11, 0.0))
+    if q01 < 0.0:
+        c1 = -c1
+    A3 = np.zeros((3, 3))
+    for sign in range(2):
+        e0 = c0 if sign == 0 else -c0
+        e1 = c1 if sign == 0 else -c1
+        # R~ columns: (r00, r10, e0), (r01, r11, e1) and their cross product.
+        m = np.empty((3, 3))
+        m[0, 0], m[1, 0], m[2, 0] = r00, r10, e0
+        m[0, 1], m[1, 1], m[2, 1] = r01, r11, e1
+        m[0, 2] = r10 * e1 - e0 * r11
+        m[1, 2] = e0 * r01 - r00 * e1
+        m[2, 2] = r00 * r11 - r10 * r01
+        T = Ts[sign]
+        for i in range(3):
+            for j in range(3):
+                T[i, j] = Rv[i, 0] * m[0, j] + Rv[i, 1] * m[1, j] + Rv[i, 2] * m[2, j]
+        # Translation: sum_i M_i^T M_i t = -sum_i M_i^T M_i R X_i, M_i = [I2 | -uv_i].
+        A3[:] = 0.0
+        bt = np.zeros(3)
+        for k in range(4):
+            u, v = uv[k, 0], uv[k, 1]
+            X, Y = obj[k, 0], obj[k, 1]
+            wx = T[0, 0] * X + T[0, 1] * Y
+            wy = T[1, 0] * X + T[1, 1] * Y
+            wz = T[2, 0] * X + T[2, 1] * Y
+            A3[0, 0] += 1.0
+            A3[1, 1] += 1.0
+            A3[0, 2] -= u
+            A3[1, 2] -= v
+            A3[2, 2] += u * u + v * v
+            ex = wx - u * wz  # M_i R X_i
+            ey = wy - v * wz
+            bt[0] -= ex
+            bt[1] -= ey
+            bt[2] += u * ex + v * ey
+        A3[2, 0], A3[2, 1] = A3[0, 2], A3[1, 2]
+        T[0, 3], T[1, 3], T[2, 3] = _solve3(A3, bt)
+        if not math.isfinite(T[2, 3]):
+            return False
+        T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+    return True
+
+
+@nb.njit(
+    nb.types.Tuple((nb.float64[:, :, :, ::1], nb.float64[:, ::1], nb.boolean[::1]))(
+        _F2, _F3, _F2
+    ),
+    cache=True,
+    nogil=True,
+)
+def ippe_square(
+    obj: np.ndarray, pix: np.ndarray, K: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Both IPPE poses T_CA of each of M square markers, what ``cv2.solvePnPGeneric`` with
+    ``SOLVEPNP_IPPE_SQUARE`` gives one marker at a time (the tests check they agree), without
+    its ~30 us call cost per marker.
+
+    Args:
+        obj: the marker's corners in its frame (4, 3) [m], ``CubeModel.marker_corners`` order.
+        pix: undistorted image corners of M markers (M, 4, 2) [px].
+        K: 3x3 intrinsics [px].
+
+    Returns:
+        (M, 2, 4, 4) poses, lower error first; (M, 2) their reprojection errors in OpenCV's
+        convention (RMS over the 2 N coordinates) [px]; (M,) whether the marker had a solution.
+    """
+    m = pix.shape[0]
+    Ts = np.zeros((m, 2, 4, 4))
+    errs = np.full((m, 2), np.inf)
+    ok = np.zeros(m, dtype=np.bool_)
+    uv = np.empty((4, 2))
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    for k in range(m):
+        for i in range(4):
+            uv[i, 0] = (pix[k, i, 0] - cx) / fx
+            uv[i, 1] = (pix[k, i, 1] - cy) / fy
+        if not _ippe_one(obj, uv, Ts[k]):
+            continue
+        ok[k] = True
+        for s in range(2):
+            # As projectPoints measures it: no check that the corners are in front.
+            T = Ts[k, s]
+            total = 0.0
+            for i in range(4):
+                X, Y, Z = obj[i, 0], obj[i, 1], obj[i, 2]
+                z = T[2, 0] * X + T[2, 1] * Y + T[2, 2] * Z + T[2, 3]
+                if z == 0.0:
+                    total = np.inf
+                    break
+                du = fx * (T[0, 0] * X + T[0, 1] * Y + T[0, 2] * Z + T[0, 3]) / z + cx - pix[k, i, 0]
+                dv = fy * (T[1, 0] * X + T[1, 1] * Y + T[1, 2] * Z + T[1, 3]) / z + cy - pix[k, i, 1]
+                total += du * du + dv * dv
+            errs[k, s] = math.sqrt(total / 8.0) if math.isfinite(total) else np.inf
+        if errs[k, 1] < errs[k, 0]:
+            swap = Ts[k, 0].copy()
+            Ts[k, 0] = Ts[k, 1]
+            Ts[k, 1] = swap
+            errs[k, 0], errs[k, 1] = errs[k, 1], errs[k, 0]
+    return Ts, errs, ok
+
+
+@nb.njit(cache=True, nogil=True)
+def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
+    """Whether two poses are closer than ``max_dp`` [m] and ``max_dr_deg`` [deg] (the angle of
+    R_A R_B^T from its trace, as ``geometry.pose_error``)."""
+    dp = math.sqrt((A[0, 3] - B[0, 3]) ** 2 + (A[1, 3] - B[1, 3]) ** 2 + (A[2, 3] - B[2, 3]) ** 2)
+    tr = 0.0
+    for i in range(3):
+        for j in range(3):
+            tr += A[i, j] * B[i, j]
+    c = min(1.0, max(-1.0, (tr - 1.0) / 2.0))
+    return dp < max_dp and math.degrees(math.acos(c)) < max_dr_deg
+
+
+@nb.njit(
+    nb.types.Tuple((nb.float64[:, :, ::1], _F1_OUT, nb.float64[:, ::1]))(
+        _F2, _F2, _F2, _F3, nb.float64, nb.float64, nb.int64, _F2
+    ),
+    cache=True,
+    nogil=True,
+)
+def refine_hypotheses(
+    obj: np.ndarray,
+    pix: np.ndarray,
+    K: np.ndarray,
+    cands: np.ndarray,
+    refine_ratio: float,
+    refine_px: float,
+    max_candidates: int,
+    faces: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct pose hypotheses that the corners support, refined, best first.
+
+    The candidates (C, 4, 4) are scored on all points; the best ``max_candidates`` distinct
+    ones (1 cm / 5 deg apart) with an RMS error within ``refine_ratio`` x the best +
+    ``refine_px`` are refined by :func:`refine_pose`; starts that converge to one pose (1 mm /
+    1 deg) count once, and a pose that shows one of the detected ``faces`` (F, 6: centre and
+    unit normal in the interface frame [m]) from behind is impossible and dropped.
+
+    Returns:
+        (R, 4, 4) poses, (R,) their RMS errors [px] in ascending order, (R, N) each point's
+        squared error [px^2].
+    """
+    n = obj.shape[0]
+    rms = candidate_rms(obj, pix, K, cands)
+    order = np.argsort(rms, kind="mergesort")  # stable: equal errors keep the candidate order
+    picked = np.empty((max_candidates, 4, 4))
+    n_picked = 0
+    worth = rms[order[0]] * refine_ratio + refine_px if len(order) else np.inf
+    for k in order:
+        if not math.isfinite(rms[k]) or rms[k] > worth:
+            break
+        distinct = True
+        for p in range(n_picked):
+            if _same_pose(cands[k], picked[p], 0.01, 5.0):
+                distinct = False
+                break
+        if not distinct:
+            continue
+        picked[n_picked] = cands[k]
+        n_picked += 1
+        if n_picked >= max_candidates:
+            break
+    Ts = np.empty((n_picked, 4, 4))
+    errs = np.empty(n_picked)
+    sqs = np.empty((n_picked, n))
+    front = np.zeros(n_picked, dtype=np.bool_)
+    count = 0
+    for p in range(n_picked):
+        T, sq = refine_pose(obj, pix, K, picked[p], MAX_ITERATIONS)
+        if T[2, 3] <= 0:
+            continue
+        err = math.sqrt(sq.sum() / n)
+        if not math.isfinite(err):
+            continue
+        distinct = True
+        for r in range(count):
+            if _same_pose(T, Ts[r], 1e-3, 1.0):
+                distinct = False
+                break
+        if not distinct:
+            continue
+        Ts[count] = T
+        errs[count] = err
+        sqs[count] = sq
+        # Every detected face must face the camera (alpha > 0) under this pose.
+        front[count] = True
+        for f in range(faces.shape[0]):
+            c = faces[f, :3]
+            nv = faces[f, 3:]
+            x = T[0, 0] * c[0] + T[0, 1] * c[1] + T[0, 2] * c[2] + T[0, 3]
+            y = T[1, 0] * c[0] + T[1, 1] * c[1] + T[1, 2] * c[2] + T[1, 3]
+            z = T[2, 0] * c[0] + T[2, 1] * c[1] + T[2, 2] * c[2] + T[2, 3]
+            dot = (
+                (T[0, 0] * nv[0] + T[0, 1] * nv[1] + T[0, 2] * nv[2]) * x
+                + (T[1, 0] * nv[0] + T[1, 1] * nv[1] + T[1, 2] * nv[2]) * y
+                + (T[2, 0] * nv[0] + T[2, 1] * nv[1] + T[2, 2] * nv[2]) * z
+            )
+            dist = math.sqrt(x * x + y * y + z * z)
+            if not (dist > 0.0 and -dot / dist > 0.0):
+                front[count] = False
+                break
+        count += 1
+    keep = np.nonzero(front[:count])[0]
+    errs = errs[keep]
+    Ts = Ts[keep]
+    sqs = sqs[keep]
+    out = np.argsort(errs, kind="mergesort")
+    return Ts[out], errs[out], sqs[out]

@@ -33,11 +33,11 @@ from teleimpedance.tracking.geometry import (
     make_T,
     pose_error,
     rvec_tvec_from_T,
-    transforms_from_rvecs_tvecs,
 )
 from teleimpedance.tracking.pnp import (
     MAX_ITERATIONS,
-    candidate_rms,
+    ippe_square,
+    refine_hypotheses,
     refine_pose,
     squared_residuals,
     undistort_points,
@@ -152,39 +152,28 @@ class MarkerPose:
 
 
 def marker_alpha(T_CA: np.ndarray) -> float:
-    """The paper's alpha = cos(theta): cosine between p_CA and -z_A (z_A = third column of R_CA)."""
-    p = T_CA[:3, 3]
-    ez = T_CA[:3, 2]
-    return float(-(ez @ p) / math.sqrt(float(ez @ ez) * float(p @ p)))
+    """The paper's alpha = cos(theta): cosine between p_CA and -z_A (z_A = third column of R_CA)
+    (plain float arithmetic: numpy's per-call cost exceeds it on the per-frame path)."""
+    (_, _, ex, px), (_, _, ey, py), (_, _, ez, pz) = T_CA[:3].tolist()
+    dot = ex * px + ey * py + ez * pz
+    return -dot / math.sqrt((ex * ex + ey * ey + ez * ez) * (px * px + py * py + pz * pz))
 
 
 def ippe_marker_poses(
     detections: list[Detection], cube: CubeModel, K: np.ndarray, D: np.ndarray
 ) -> list[MarkerPose]:
-    """Both IPPE_SQUARE solutions of every detected marker."""
-    obj = cube.marker_corners()
-    found: list[tuple[int, list[float]]] = []
-    rvecs, tvecs = [], []
-    for det in detections:
-        n, rv, tv, errs = cv2.solvePnPGeneric(
-            obj, det.corners, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
-        )
-        if n == 0:
-            continue
-        errors = np.ravel(errs).tolist() if errs is not None else [0.0] * n
-        order = sorted(range(n), key=errors.__getitem__)  # stable, like argsort on 1-2 items
-        found.append((det.marker_id, [errors[i] for i in order]))
-        rvecs.extend(rv[i] for i in order)
-        tvecs.extend(tv[i] for i in order)
-    if not found:
+    """Both IPPE_SQUARE solutions of every detected marker (:func:`ippe_square`; with lens
+    distortion the corners are undistorted first and the errors measured in the pinhole image)."""
+    if not detections:
         return []
-    # All solutions converted at once, and every marker's alpha from its first one.
-    Ts = transforms_from_rvecs_tvecs(np.array(rvecs), np.array(tvecs))
-    out, k = [], 0
-    for marker_id, errors in found:
-        n = len(errors)
-        out.append(MarkerPose(marker_id, tuple(Ts[k : k + n]), tuple(errors), marker_alpha(Ts[k])))
-        k += n
+    pix = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
+    Ts, errs, ok = ippe_square(cube.marker_corners(), pix.reshape(-1, 4, 2), K)
+    out = []
+    for k, det in enumerate(detections):
+        if ok[k]:
+            T1, T2 = Ts[k]
+            e1, e2 = errs[k].tolist()
+            out.append(MarkerPose(det.marker_id, (T1, T2), (e1, e2), marker_alpha(T1)))
     return out
 
 
@@ -289,18 +278,6 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
-def _score_candidates(
-    obj_I: np.ndarray, pix: np.ndarray, cands: np.ndarray, K: np.ndarray
-) -> list[tuple[float, int]]:
-    """(RMS reprojection error [px], index) of every candidate (C, 4, 4), best first, for the
-    undistorted image points ``pix``."""
-    if len(cands) == 0:
-        return []
-    rms = candidate_rms(obj_I, pix, K, cands)
-    order = np.argsort(rms, kind="stable")
-    return [(float(rms[k]), int(k)) for k in order.tolist()]
-
-
 def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
     dp, dr = pose_error(A, B)
     return dp < max_dp and dr < max_dr_deg
@@ -319,6 +296,7 @@ class RigidSolver:
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
         self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
         self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
+        self._faces_cache: dict[tuple[int, ...], np.ndarray] = {}
         self._face_geom = {
             f.marker_id: (*f.T_IA[:3, 3].tolist(), *f.T_IA[:3, 2].tolist()) for f in cube.faces
         }
@@ -332,6 +310,17 @@ class RigidSolver:
             obj.setflags(write=False)
             self._obj_cache[ids] = obj
         return obj
+
+    def _faces(self, ids: list[int]) -> np.ndarray:
+        """Centre and unit normal of the faces ``ids`` in the interface frame, (F, 6) [m]
+        (cached per id combination)."""
+        key = tuple(ids)
+        faces = self._faces_cache.get(key)
+        if faces is None:
+            faces = np.array([self._face_geom[i] for i in ids], dtype=np.float64).reshape(-1, 6)
+            faces.setflags(write=False)
+            self._faces_cache[key] = faces
+        return faces
 
     def face_alpha_list(self, T_CI: np.ndarray, ids: list[int]) -> list[float]:
         """:meth:`face_alphas` of the faces ``ids`` as a list, in plain float arithmetic (the
@@ -412,31 +401,31 @@ class RigidSolver:
         cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
         best = None
         for _ in range(3):  # further passes only after dropping a marker
-            obj = np.concatenate([self._corners_I[i] for i in used])
+            obj = self._object_points(tuple(used))
             pix = np.concatenate([by_id[i] for i in used])
             # Edge-on markers left out of the fit still tell a flipped hypothesis apart.
             edge_on = [i for i in by_id if i not in used and i in self._corners_I]
             extra = None
             if edge_on:
                 extra = (
-                    np.concatenate([self._corners_I[i] for i in edge_on]),
+                    self._object_points(tuple(edge_on)),
                     np.concatenate([by_id[i] for i in edge_on]),
                 )
             best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI, extra)
             if best is None or len(used) < 2:
                 return best
-            alphas = self.face_alphas(best.T_CI, used)
-            keep = alphas >= self.settings.min_alpha
-            if not keep.all() and keep.any():
+            keep = [a >= self.settings.min_alpha for a in self.face_alpha_list(best.T_CI, used)]
+            if not all(keep) and any(keep):
                 used = [i for i, k in zip(used, keep, strict=True) if k]
                 cands = np.concatenate([best.T_CI[None], cands])
                 continue
             sq = best.sq_residuals
             if sq is None:
                 sq = squared_residuals(obj, pix, K, best.T_CI)
-            per_marker = np.sqrt(sq.reshape(-1, 4).mean(axis=1))
-            worst = int(np.argmax(per_marker))
-            if per_marker[worst] <= self.settings.marker_outlier_px:
+            # The worst marker's mean squared corner error against the outlier limit.
+            per_marker = sq.reshape(-1, 4).sum(axis=1).tolist()
+            worst = max(range(len(per_marker)), key=per_marker.__getitem__)
+            if per_marker[worst] <= 4.0 * self.settings.marker_outlier_px**2:
                 return best
             used = [i for k, i in enumerate(used) if k != worst]
             cands = np.concatenate([best.T_CI[None], cands])
@@ -466,7 +455,8 @@ class RigidSolver:
         used = [i for i, k in zip(ids, keep, strict=True) if k]
         obj = self._object_points(tuple(used))
         img = np.concatenate([d.corners for d, k in zip(detections, keep, strict=True) if k])
-        T, sq = refine_pose(obj, undistort_points(img, K, D), K, prior_T_CI, MAX_ITERATIONS)
+        pix = undistort_points(img, K, D)
+        T, sq = refine_pose(obj, pix, K, prior_T_CI, MAX_ITERATIONS)
         if T[2, 3] <= 0 or not math.isfinite(sq[0]):
             return None
         # Every marker's mean squared error within track_px^2 (no square roots, no np.mean).
@@ -474,12 +464,9 @@ class RigidSolver:
             return None
         rms = math.sqrt(float(sq.sum()) / len(sq))
         if len(used) == 1:
-            n, _, _, errs = cv2.solvePnPGeneric(
-                self._marker_corners_A, img, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE
-            )
-            if n == 0 or errs is None:
-                return None
-            if not self.ties(4 * rms * rms, 4 * float(np.min(errs)) ** 2, float(np.min(errs))):
+            _, errs, ok = ippe_square(self._marker_corners_A, pix.reshape(1, 4, 2), K)
+            best = float(errs[0, 0])
+            if not ok[0] or not self.ties(4 * rms * rms, 4 * best * best, best):
                 return None
         return RigidSolution(T, rms, sorted(used), False, sq)
 
@@ -501,33 +488,14 @@ class RigidSolver:
         extra: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> RigidSolution | None:
         s = self.settings
-        scored = _score_candidates(obj, pix, cands, K)
-        picked: list[np.ndarray] = []
-        worth = scored[0][0] * s.refine_ratio + s.refine_px if scored else math.inf
-        for err, k in scored:
-            if not math.isfinite(err) or err > worth:
-                break
-            T = cands[k]
-            if any(_same_pose(T, P, 0.01, 5.0) for P in picked):
-                continue
-            picked.append(T)
-            if len(picked) >= s.max_candidates:
-                break
-        refined: list[tuple[float, np.ndarray, np.ndarray]] = []  # (RMS, T_CI, sq. residuals)
-        for T in picked:
-            T_ref, sq = refine_pose(obj, pix, K, T, MAX_ITERATIONS)
-            if T_ref[2, 3] <= 0:
-                continue
-            err = math.sqrt(float(sq.sum()) / len(sq))
-            # Two starts that converged to the same pose are one candidate, not a tie.
-            if math.isfinite(err) and not any(_same_pose(T_ref, r[1], 1e-3, 1.0) for r in refined):
-                refined.append((err, T_ref, sq))
         ids = sorted(detected)
-        # A hypothesis that shows a detected face from behind is impossible, not merely worse.
-        refined = [r for r in refined if min(self.face_alpha_list(r[1], ids)) > 0.0]
-        if not refined:
+        Ts, errs, sqs = refine_hypotheses(
+            obj, pix, K, cands, s.refine_ratio, s.refine_px, s.max_candidates, self._faces(ids)
+        )
+        if len(errs) == 0:
             return None
-        refined.sort(key=lambda r: r[0])
+        # (RMS, T_CI, squared residuals), best first
+        refined = list(zip(errs.tolist(), Ts, sqs, strict=True))
         best_err = refined[0][0]
         n = len(refined[0][2])
         ties = [
