@@ -3,11 +3,22 @@ replaced computed, on supersampled renders of the cube (the references below are
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking import edges
+from teleimpedance.tracking import tracker as tracker_module
 from teleimpedance.tracking.cube import build_cube
+from teleimpedance.tracking.geometry import make_T, pose_error
+from teleimpedance.tracking.pnp import (
+    MAX_ITERATIONS,
+    candidate_rms,
+    refine_hypotheses,
+    refine_pose,
+)
 from teleimpedance.tracking.render import CameraEffects, WebcamRenderer, random_view_poses
 from teleimpedance.tracking.tracker import CubeTracker, detect_markers
 
@@ -70,3 +81,96 @@ def test_compiled_strip_refinement_equals_the_numpy_glue(width):
         np.testing.assert_allclose(edges.refine_markers_by_strips(gray, c, w), expected, atol=1e-9)
     # poses from 0.35 to 1.2 m reach every branch of the glue
     assert branches == {"strips", "strips and offset level", "level only"}
+
+
+def _hypotheses_python(obj, pix, K, cands, ratio, px, max_candidates, faces):
+    """The candidate selection and refinement as the tracker did it in Python."""
+    rms = candidate_rms(obj, pix, K, cands)
+    scored = [(float(rms[k]), int(k)) for k in np.argsort(rms, kind="stable")]
+    picked = []
+    worth = scored[0][0] * ratio + px if scored else math.inf
+    for err, k in scored:
+        if not math.isfinite(err) or err > worth:
+            break
+        if any(_near(cands[k], P, 0.01, 5.0) for P in picked):
+            continue
+        picked.append(cands[k])
+        if len(picked) >= max_candidates:
+            break
+    refined = []
+    for T in picked:
+        T_ref, sq = refine_pose(obj, pix, K, T, MAX_ITERATIONS)
+        if T_ref[2, 3] <= 0:
+            continue
+        err = math.sqrt(float(sq.sum()) / len(sq))
+        if math.isfinite(err) and not any(_near(T_ref, r[1], 1e-3, 1.0) for r in refined):
+            refined.append((err, T_ref, sq))
+
+    def alpha(T, f):
+        c = T[:3, :3] @ f[:3] + T[:3, 3]
+        return -float((T[:3, :3] @ f[3:]) @ c) / float(np.linalg.norm(c))
+
+    refined = [r for r in refined if min(alpha(r[1], f) for f in faces) > 0.0]
+    refined.sort(key=lambda r: r[0])
+    return refined
+
+
+def _unit(rng):
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def _near(A, B, max_dp, max_dr):
+    dp, dr = pose_error(A, B)
+    return dp < max_dp and dr < max_dr
+
+
+def test_compiled_hypotheses_equal_the_python_selection(monkeypatch):
+    """The inputs of every refine_hypotheses call of a tracker acquiring 60 seeded views
+    (one to three faces, some hidden by the renderer's occluders, 0.3-1.2 m)."""
+    cube = build_cube()
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    renderer = WebcamRenderer(cube, K, 640, 480, clutter=True, seed=5)
+    calls = []
+
+    def record(*args):
+        calls.append(args)
+        return refine_hypotheses(*args)
+
+    monkeypatch.setattr(tracker_module, "refine_hypotheses", record)
+    tracker = CubeTracker(cube, np.eye(4))
+    centre = cube.face(cube.ids[0]).T_IA[:3, 3] * np.array([0, 0, 1.0])
+    for T in random_view_poses(60, 6, K, 640, 480, centre, (0.3, 1.2), 60):
+        tracker.reset()  # acquisition: the full search every frame
+        tracker.process(renderer.render(T, CameraEffects()), K, np.zeros(5), 0.0)
+    assert len(calls) >= 50
+    # Harder inputs from the same calls: every candidate also 2-20 mm / 1-10 deg off (around
+    # the de-duplication limits), and random sets of the cube's faces as "detected" (some
+    # grazing or facing away under a hypothesis: the behind-the-camera check).
+    rng = np.random.default_rng(0)
+    all_faces = np.array([[*f.T_IA[:3, 3], *f.T_IA[:3, 2]] for f in cube.faces])
+    harder = []
+    for obj, pix, K_, cands, ratio, px, n_max, faces in calls:
+        moved = [
+            make_T(
+                Rotation.from_rotvec(np.radians(rng.uniform(1, 10)) * _unit(rng)),
+                rng.uniform(0.002, 0.02) * _unit(rng),
+            )
+            @ T
+            for T in cands
+        ]
+        more = np.concatenate([cands, np.array(moved)])
+        harder.append((obj, pix, K_, more, ratio, px, n_max, faces))
+        some = all_faces[rng.choice(len(all_faces), size=rng.integers(1, 4), replace=False)]
+        harder.append((obj, pix, K_, more, ratio, px, n_max, some))
+    counts = set()
+    for args in calls + harder:
+        Ts, errs, sqs = refine_hypotheses(*args)
+        expected = _hypotheses_python(*args)
+        counts.add(len(expected))
+        assert len(errs) == len(expected)
+        for T, e, sq, (e_ref, T_ref, sq_ref) in zip(Ts, errs, sqs, expected, strict=True):
+            assert e == pytest.approx(e_ref, rel=1e-12, abs=1e-12)
+            np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(sq, sq_ref, rtol=1e-12, atol=1e-12)
+    assert counts >= {0, 1, 2}  # none left, one, and competing ones were all compared
