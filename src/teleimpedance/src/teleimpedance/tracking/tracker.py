@@ -47,6 +47,8 @@ PAPER_ALPHA_THRESHOLD = math.cos(math.radians(50.0))
 EDGE_ON_SIGMA_PX = 1.5  # corner noise of a marker seen nearly edge-on, when it tells ties apart
 _IDENTITY = np.eye(4)
 _IDENTITY.setflags(write=False)
+_NO_DISTORTION = np.zeros(0)
+_NO_DISTORTION.setflags(write=False)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -297,6 +299,7 @@ class RigidSolver:
         self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
         self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
         self._faces_cache: dict[tuple[int, ...], np.ndarray] = {}
+        self._T_AI_cache: dict[tuple, np.ndarray] = {}  # stacked T_AI per candidate layout
         self._face_geom = {
             f.marker_id: (*f.T_IA[:3, 3].tolist(), *f.T_IA[:3, 2].tolist()) for f in cube.faces
         }
@@ -356,15 +359,21 @@ class RigidSolver:
     ) -> int:
         bad = 0
         w, h = size
-        alphas = self.face_alphas(T_CI)
-        centres = self._centres_I @ T_CI[:3, :3].T + T_CI[:3, 3]
-        for marker_id, alpha, c in zip(self._face_ids, alphas, centres, strict=True):
+        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_CI[:3].tolist()
+        fx, cx, fy, cy = float(K[0, 0]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
+        alphas = self.face_alpha_list(T_CI, self._face_ids)
+        for marker_id, alpha in zip(self._face_ids, alphas, strict=True):
             if marker_id in detected:
                 if alpha <= 0.0:
                     bad += 10  # seen from behind: impossible
-            elif alpha > self.settings.visibility_alpha and c[2] > 0:
-                u = K[0, 0] * c[0] / c[2] + K[0, 2]
-                v = K[1, 1] * c[1] / c[2] + K[1, 2]
+                continue
+            if alpha <= self.settings.visibility_alpha:
+                continue
+            x0, y0, z0 = self._face_geom[marker_id][:3]
+            z = r20 * x0 + r21 * y0 + r22 * z0 + tz
+            if z > 0:
+                u = fx * (r00 * x0 + r01 * y0 + r02 * z0 + tx) / z + cx
+                v = fy * (r10 * x0 + r11 * y0 + r12 * z0 + ty) / z + cy
                 if 0 <= u < w and 0 <= v < h:
                     bad += 1
         return bad
@@ -394,11 +403,15 @@ class RigidSolver:
             used = [i for i in used if i in good]
         # Every IPPE solution moved to the interface frame (one batched product), and the prior.
         T_CA = [T for m in marker_poses for T in m.solutions]
-        T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
         if prior_T_CI is not None:
             T_CA.append(prior_T_CI)
-            T_AI.append(_IDENTITY)
-        cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
+        key = (tuple((m.marker_id, len(m.solutions)) for m in marker_poses), prior_T_CI is not None)
+        T_AI = self._T_AI_cache.get(key)
+        if T_AI is None:
+            T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
+            T_AI = np.array(T_AI + [_IDENTITY] * key[1]).reshape(-1, 4, 4)
+            self._T_AI_cache[key] = T_AI
+        cands = np.matmul(np.array(T_CA), T_AI) if T_CA else np.empty((0, 4, 4))
         best = None
         for _ in range(3):  # further passes only after dropping a marker
             obj = self._object_points(tuple(used))
@@ -672,6 +685,8 @@ class CubeTracker:
         gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         K = np.asarray(K, dtype=np.float64).reshape(3, 3)
         D = np.asarray(D, dtype=np.float64).ravel()
+        if not D.any():
+            D = _NO_DISTORTION  # tested once here, not by every undistortion of the frame
         detections, _ = detect_markers(self.detector, gray, self.cube)
         if self.config.edge_refinement and self.config.fusion == "rigid":
             if detections:
