@@ -5,7 +5,9 @@ Run: ``./catkin_ws.sh run python bench/tracking_kernels.py [--cases 300] [--poin
 - refinement: ``pnp.refine_pose`` vs ``cv2.solvePnP`` (ITERATIVE from the same guess, rotation
   vectors converted in and out as the tracker did), and how far apart their poses end up;
 - scoring: ``pnp.candidate_rms`` for 5 candidates vs one ``cv2.projectPoints`` per candidate;
-- residuals: ``pnp.squared_residuals`` vs ``cv2.projectPoints`` + numpy.
+- residuals: ``pnp.squared_residuals`` vs ``cv2.projectPoints`` + numpy;
+- IPPE: ``pnp.ippe_square`` for two 45 mm markers vs one ``cv2.solvePnPGeneric``
+  (``SOLVEPNP_IPPE_SQUARE``) per marker, and how far apart their poses are.
 
 Per case the fastest of --repeats calls, single-threaded; ratios < 1 mean the kernel is faster.
 """
@@ -24,6 +26,7 @@ from teleimpedance.tracking.geometry import T_from_rvec_tvec, make_T, pose_error
 from teleimpedance.tracking.pnp import (
     MAX_ITERATIONS,
     candidate_rms,
+    ippe_square,
     refine_pose,
     squared_residuals,
 )
@@ -126,6 +129,43 @@ def main() -> None:
         f"refined poses apart: position max {1e3 * dp[:, 0].max():.4f} mm, "
         f"rotation max {dp[:, 1].max():.4f} deg"
     )
+    t_ippe_cv, t_ippe_nb, apart = ippe_cases(rng, args.cases, args.repeats)
+    ma, mb = 1e6 * np.mean(t_ippe_cv), 1e6 * np.mean(t_ippe_nb)
+    print(f"{'IPPE, two markers':<34}{ma:>12.1f}{mb:>13.1f}{mb / ma:>8.2f}")
+    print(f"IPPE poses apart: max {apart:.1e} (largest element of T difference)")
+
+
+def ippe_cases(
+    rng: np.random.Generator, cases: int, repeats: int
+) -> tuple[list[float], list[float], float]:
+    """Best times [s] of OpenCV's and the kernel's IPPE on two markers per case, and the
+    largest difference of their poses (4x4 elements, both solutions)."""
+    h = 0.0225
+    obj = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+    t_cv, t_nb, apart = [], [], 0.0
+    for _ in range(cases):
+        views = []
+        for _ in range(2):
+            euler = [180 + rng.normal(0, 30), rng.normal(0, 30), rng.uniform(0, 360)]
+            p = [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.4, 0.8)]
+            r, t = rvec_tvec_from_T(make_T(Rotation.from_euler("xyz", euler, degrees=True), p))
+            img = cv2.projectPoints(obj, r, t, K, D)[0].reshape(4, 2)
+            views.append(img + rng.normal(0.0, 0.3, img.shape))
+        pix = np.array(views)
+
+        def opencv(views: list[np.ndarray] = views) -> list:
+            return [
+                cv2.solvePnPGeneric(obj, v, K, D, flags=cv2.SOLVEPNP_IPPE_SQUARE) for v in views
+            ]
+
+        t_cv.append(best_time(opencv, repeats))
+        t_nb.append(best_time(lambda pix=pix: ippe_square(obj, pix, K), repeats))
+        Ts, _, _ = ippe_square(obj, pix, K)
+        for k, (_, rvecs, tvecs, errs) in enumerate(opencv()):
+            for s, i in enumerate(np.argsort(np.ravel(errs), kind="stable")):
+                diff = np.abs(Ts[k, s] - T_from_rvec_tvec(rvecs[i], tvecs[i])).max()
+                apart = max(apart, float(diff))
+    return t_cv, t_nb, apart
 
 
 if __name__ == "__main__":
