@@ -472,10 +472,12 @@ class RigidSolver:
         T, sq = refine_pose(obj, pix, K, prior_T_CI, MAX_ITERATIONS)
         if T[2, 3] <= 0 or not math.isfinite(sq[0]):
             return None
-        # Every marker's mean squared error within track_px^2 (no square roots, no np.mean).
-        if float(sq.reshape(-1, 4).sum(axis=1).max()) > 4.0 * s.track_px * s.track_px:
+        # Every marker's mean squared error within track_px^2 (plain floats: 4-12 values).
+        v = sq.tolist()
+        per_marker = [v[i] + v[i + 1] + v[i + 2] + v[i + 3] for i in range(0, len(v), 4)]
+        if max(per_marker) > 4.0 * s.track_px * s.track_px:
             return None
-        rms = math.sqrt(float(sq.sum()) / len(sq))
+        rms = math.sqrt(sum(per_marker) / len(v))
         if len(used) == 1:
             _, errs, ok = ippe_square(self._marker_corners_A, pix.reshape(1, 4, 2), K)
             best = float(errs[0, 0])
