@@ -457,7 +457,6 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
     and gives the pose of the full candidate search on the same corners. With a single face
     near frontal (the planar ambiguity) every frame gives the right pose or is reported
     ambiguous: never a guessed one."""
-    from teleimpedance.tracking.tracker import ippe_marker_poses
 
     for yaw, faces in ((45.0, 2), (0.0, 1)):
         tracker = CubeTracker(cube, T_WhC, TrackerConfig(filter="none"))
@@ -483,8 +482,7 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
                 continue
             assert res.valid and len(res.marker_ids) == faces
             if faces == 2:
-                poses = ippe_marker_poses(res.detections, cube, CAM.K, CAM.D)
-                full = tracker.solver.solve(res.detections, poses, CAM.K, CAM.D, (640, 480))
+                full = tracker.solver.solve(res.detections, CAM.K, CAM.D, (640, 480))
                 assert full is not None and full.marker_ids == res.marker_ids
                 dp, dr = pose_error(res.T_WhI, T_WhC @ full.T_CI)
                 assert dp < 5e-6 and dr < 5e-3  # 0.005 mm, 0.005 deg

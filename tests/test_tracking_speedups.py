@@ -10,7 +10,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.tracking import edges
-from teleimpedance.tracking import tracker as tracker_module
 from teleimpedance.tracking.cube import build_cube
 from teleimpedance.tracking.geometry import make_T, pose_error
 from teleimpedance.tracking.pnp import (
@@ -18,9 +17,20 @@ from teleimpedance.tracking.pnp import (
     candidate_rms,
     refine_hypotheses,
     refine_pose,
+    squared_residuals,
+    undistort_points,
 )
 from teleimpedance.tracking.render import CameraEffects, WebcamRenderer, random_view_poses
-from teleimpedance.tracking.tracker import CubeTracker, detect_markers
+from teleimpedance.tracking.tracker import (
+    EDGE_ON_SIGMA_PX,
+    CubeTracker,
+    Detection,
+    MarkerPose,
+    RigidSolution,
+    RigidSolver,
+    detect_markers,
+    ippe_marker_poses,
+)
 
 
 def _offset_directions_numpy(corners: np.ndarray) -> np.ndarray:
@@ -83,6 +93,182 @@ def test_compiled_strip_refinement_equals_the_numpy_glue(width):
     assert branches == {"strips", "strips and offset level", "level only"}
 
 
+HYPOTHESIS_INPUTS: list[tuple] = []  # refine_hypotheses' inputs, as the reference solver calls it
+
+
+def _record_hypotheses(*args):
+    HYPOTHESIS_INPUTS.append(args)
+    return refine_hypotheses(*args)
+
+
+def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
+    dp, dr = pose_error(A, B)
+    return dp < max_dp and dr < max_dr_deg
+
+
+class ReferenceSolver(RigidSolver):
+    """``RigidSolver.solve`` as it was in Python before ``pnp.solve_rigid`` (the selection of
+    hypotheses already compiled: ``refine_hypotheses``, compared with Python below)."""
+
+    def _faces(self, ids: list[int]) -> np.ndarray:
+        """Centre and unit normal of the faces ``ids`` in the interface frame, (F, 6) [m]
+        (cached per id combination)."""
+        key = tuple(ids)
+        faces = self.__dict__.setdefault('faces_cache', {}).get(key)
+        if faces is None:
+            faces = np.array([self._face_geom[i] for i in ids], dtype=np.float64).reshape(-1, 6)
+            faces.setflags(write=False)
+            self.__dict__['faces_cache'][key] = faces
+        return faces
+
+
+    def _visibility_mismatch(
+        self, T_CI: np.ndarray, detected: set[int], K: np.ndarray, size: tuple[int, int]
+    ) -> int:
+        bad = 0
+        w, h = size
+        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_CI[:3].tolist()
+        fx, cx, fy, cy = float(K[0, 0]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
+        alphas = self.face_alpha_list(T_CI, self._face_ids)
+        for marker_id, alpha in zip(self._face_ids, alphas, strict=True):
+            if marker_id in detected:
+                if alpha <= 0.0:
+                    bad += 10  # seen from behind: impossible
+                continue
+            if alpha <= self.settings.visibility_alpha:
+                continue
+            x0, y0, z0 = self._face_geom[marker_id][:3]
+            z = r20 * x0 + r21 * y0 + r22 * z0 + tz
+            if z > 0:
+                u = fx * (r00 * x0 + r01 * y0 + r02 * z0 + tx) / z + cx
+                v = fy * (r10 * x0 + r11 * y0 + r12 * z0 + ty) / z + cy
+                if 0 <= u < w and 0 <= v < h:
+                    bad += 1
+        return bad
+
+
+    def solve_reference(
+        self,
+        detections: list[Detection],
+        marker_poses: list[MarkerPose],
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        prior_T_CI: np.ndarray | None = None,
+    ) -> RigidSolution | None:
+        """The cube's pose T_CI from all detections, or None when nothing fits."""
+        bad = {m.marker_id for m in marker_poses if m.errors[0] > self.settings.max_marker_error}
+        detections = [d for d in detections if d.marker_id not in bad]
+        marker_poses = [m for m in marker_poses if m.marker_id not in bad]
+        if not detections:
+            return None
+        used = [d.marker_id for d in detections]
+        # Undistorted once: candidates are scored and refined in the pinhole image.
+        pix_all = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
+        by_id = {d.marker_id: pix_all[4 * k : 4 * k + 4] for k, d in enumerate(detections)}
+        # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
+        good = [m.marker_id for m in marker_poses if m.alpha >= self.settings.min_alpha]
+        if good and len(good) < len(used):
+            used = [i for i in used if i in good]
+        # Every IPPE solution moved to the interface frame (one batched product), and the prior.
+        T_CA = [T for m in marker_poses for T in m.solutions]
+        if prior_T_CI is not None:
+            T_CA.append(prior_T_CI)
+        key = (tuple((m.marker_id, len(m.solutions)) for m in marker_poses), prior_T_CI is not None)
+        T_AI = None
+        if T_AI is None:
+            T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
+            T_AI = np.array(T_AI + [np.eye(4)] * key[1]).reshape(-1, 4, 4)
+        cands = np.matmul(np.array(T_CA), T_AI) if T_CA else np.empty((0, 4, 4))
+        best = None
+        for _ in range(3):  # further passes only after dropping a marker
+            obj = self._object_points(tuple(used))
+            pix = np.concatenate([by_id[i] for i in used])
+            # Edge-on markers left out of the fit still tell a flipped hypothesis apart.
+            edge_on = [i for i in by_id if i not in used and i in self._corners_I]
+            extra = None
+            if edge_on:
+                extra = (
+                    self._object_points(tuple(edge_on)),
+                    np.concatenate([by_id[i] for i in edge_on]),
+                )
+            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI, extra)
+            if best is None or len(used) < 2:
+                return best
+            keep = [a >= self.settings.min_alpha for a in self.face_alpha_list(best.T_CI, used)]
+            if not all(keep) and any(keep):
+                used = [i for i, k in zip(used, keep, strict=True) if k]
+                cands = np.concatenate([best.T_CI[None], cands])
+                continue
+            sq = best.sq_residuals
+            if sq is None:
+                sq = squared_residuals(obj, pix, K, best.T_CI)
+            # The worst marker's mean squared corner error against the outlier limit.
+            per_marker = sq.reshape(-1, 4).sum(axis=1).tolist()
+            worst = max(range(len(per_marker)), key=per_marker.__getitem__)
+            if per_marker[worst] <= 4.0 * self.settings.marker_outlier_px**2:
+                return best
+            used = [i for k, i in enumerate(used) if k != worst]
+            cands = np.concatenate([best.T_CI[None], cands])
+        return best
+
+
+    def _best(
+        self,
+        obj: np.ndarray,
+        pix: np.ndarray,
+        cands: np.ndarray,
+        K: np.ndarray,
+        detected: set[int],
+        image_size: tuple[int, int],
+        prior: np.ndarray | None,
+        extra: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> RigidSolution | None:
+        s = self.settings
+        ids = sorted(detected)
+        Ts, errs, sqs = _record_hypotheses(
+            obj, pix, K, cands, s.refine_ratio, s.refine_px, s.max_candidates, self._faces(ids)
+        )
+        if len(errs) == 0:
+            return None
+        # (RMS, T_CI, squared residuals), best first
+        refined = list(zip(errs.tolist(), Ts, sqs, strict=True))
+        best_err = refined[0][0]
+        n = len(refined[0][2])
+        ties = [
+            r
+            for r in refined[1:]
+            if self.ties(n * r[0] * r[0], n * best_err * best_err, best_err)
+            and not _same_pose(r[1], refined[0][1], 0.01, 5.0)
+        ]
+        if ties and extra is not None:
+            # The edge-on markers' corners (ill-defined along their edges: EDGE_ON_SIGMA_PX)
+            # rule out the hypotheses that misplace them.
+            tied = [refined[0], *ties]
+            s_extra = [float(squared_residuals(extra[0], extra[1], K, r[1]).sum()) for r in tied]
+            lowest = min(s_extra)
+            keep = [
+                r
+                for r, e in zip(tied, s_extra, strict=True)
+                if e - lowest <= (s.tie_sigmas * EDGE_ON_SIGMA_PX) ** 2
+            ]
+            keep = keep or tied
+            refined, ties = [keep[0]], keep[1:]
+            best_err = keep[0][0]
+        if not ties:
+            return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
+        # Statistically equal on the corners: the frame is ambiguous. Visibility only orders
+        # the hypotheses (the one predicting an undetected face in clear view last); the
+        # tracker resolves the tie with the motion gate or reports it.
+        tied = [refined[0], *ties]
+        tied.sort(key=lambda r: (self._visibility_mismatch(r[1], detected, K, image_size), r[0]))
+        err, T, sq = tied[0]
+        rest = tuple((r[1], r[0]) for r in tied[1:])
+        return RigidSolution(T, err, ids, True, sq, rest)
+
+
+
+
 def _hypotheses_python(obj, pix, K, cands, ratio, px, max_candidates, faces):
     """The candidate selection and refinement as the tracker did it in Python."""
     rms = candidate_rms(obj, pix, K, cands)
@@ -125,24 +311,97 @@ def _near(A, B, max_dp, max_dr):
     return dp < max_dp and dr < max_dr
 
 
-def test_compiled_hypotheses_equal_the_python_selection(monkeypatch):
-    """The inputs of every refine_hypotheses call of a tracker acquiring 60 seeded views
-    (one to three faces, some hidden by the renderer's occluders, 0.3-1.2 m)."""
+@pytest.fixture(scope="module")
+def solved():
+    """(compiled, reference) solutions of every full search of a tracker over 60 independent
+    seeded views (acquisition: one to three faces, 0.3-1.2 m), 40 with the second most visible
+    face not drawn, 30 at 1.2-1.5 m, 40 at 320x240, 30 single near-frontal faces, and a 90-frame
+    hand motion at 30 fps (tracking: the search runs where the
+    fast path gives up)."""
+    HYPOTHESIS_INPUTS.clear()
     cube = build_cube()
     K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
     renderer = WebcamRenderer(cube, K, 640, 480, clutter=True, seed=5)
-    calls = []
-
-    def record(*args):
-        calls.append(args)
-        return refine_hypotheses(*args)
-
-    monkeypatch.setattr(tracker_module, "refine_hypotheses", record)
     tracker = CubeTracker(cube, np.eye(4))
+    reference = ReferenceSolver(cube)
+    pairs = []
+    solve = tracker.solver.solve
+
+    def both(detections, K, D, image_size, prior=None):
+        out = solve(detections, K, D, image_size, prior)
+        poses = ippe_marker_poses(detections, cube, K, D)
+        pairs.append((out, reference.solve_reference(detections, poses, K, D, image_size, prior)))
+        return out
+
+    tracker.solver.solve = both  # type: ignore[method-assign]
     centre = cube.face(cube.ids[0]).T_IA[:3, 3] * np.array([0, 0, 1.0])
     for T in random_view_poses(60, 6, K, 640, 480, centre, (0.3, 1.2), 60):
         tracker.reset()  # acquisition: the full search every frame
         tracker.process(renderer.render(T, CameraEffects()), K, np.zeros(5), 0.0)
+    # A face in clear view not drawn (a finger over it): the visibility order of tied poses.
+    for T in random_view_poses(40, 8, K, 640, 480, centre, (0.4, 0.8), 40):
+        alphas = reference.face_alphas(T)
+        second = cube.faces[int(np.argsort(alphas)[-2])].marker_id
+        tracker.reset()
+        image = renderer.render(T, CameraEffects(), occluded_ids=frozenset({second}))
+        tracker.process(image, K, np.zeros(5), 0.0)
+    # Far cubes and a 320x240 camera: small faces, some found and some not.
+    for T in random_view_poses(30, 10, K, 640, 480, centre, (1.2, 1.5), 40):
+        tracker.reset()
+        tracker.process(renderer.render(T, CameraEffects()), K, np.zeros(5), 0.0)
+    K_small = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
+    small = WebcamRenderer(cube, K_small, 320, 240, clutter=True, seed=6)
+    for T in random_view_poses(40, 11, K_small, 320, 240, centre, (0.4, 1.0), 40):
+        tracker.reset()
+        tracker.process(small.render(T, CameraEffects()), K_small, np.zeros(5), 0.0)
+    # One side face 0-15 deg from frontal, the others not drawn (the planar ambiguity: the
+    # mirrored pose predicts faces in view that are not there).
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        face = cube.faces[int(rng.integers(4))]
+        axis = Rotation.from_euler("z", rng.uniform(0, 360), degrees=True).apply([1.0, 0, 0])
+        R = Rotation.from_euler("x", 180, degrees=True) * Rotation.from_rotvec(
+            np.radians(rng.uniform(0, 15)) * axis
+        )
+        T_CA = make_T(R, rng.uniform(0.4, 0.9) * np.array([*rng.uniform(-0.2, 0.2, 2), 1.0]))
+        hidden = frozenset(i for i in cube.ids if i != face.marker_id)
+        tracker.reset()
+        image = renderer.render(T_CA @ face.T_AI, CameraEffects(), occluded_ids=hidden)
+        tracker.process(image, K, np.zeros(5), 0.0)
+    tracker.reset()
+    T0 = random_view_poses(1, 7, K, 640, 480, centre, (0.5, 0.6), 30)[0]
+    for k in range(90):  # turning at ~100 deg/s and moving at ~0.3 m/s
+        step = make_T(Rotation.from_rotvec([0.03 * k, 0.06 * k, 0.0]), [0.01 * math.sin(k / 9), 0, 0])
+        tracker.process(renderer.render(T0 @ step, CameraEffects()), K, np.zeros(5), k / 30)
+    return pairs
+
+
+def test_compiled_solve_equals_the_python_solve(solved):
+    """The same decisions (markers, ambiguity, ties), poses within 1e-7 (m; rotation matrix
+    elements) and errors within 1e-6 px: the candidates' products are summed in another order,
+    and the refinement stops anywhere in the flat bottom of the same minimum."""
+    kinds = set()
+    for out, ref in solved:
+        assert (out is None) == (ref is None)
+        if out is None:
+            kinds.add("none")
+            continue
+        kinds.add("ambiguous" if ref.ambiguous else f"{min(len(ref.marker_ids), 2)} faces")
+        assert out.marker_ids == ref.marker_ids and out.ambiguous == ref.ambiguous
+        np.testing.assert_allclose(out.T_CI, ref.T_CI, rtol=0, atol=1e-7)
+        assert out.rms == pytest.approx(ref.rms, rel=0, abs=1e-6)
+        np.testing.assert_allclose(out.sq_residuals, ref.sq_residuals, rtol=0, atol=1e-6)
+        assert len(out.ties) == len(ref.ties)
+        for (T, e), (T_ref, e_ref) in zip(out.ties, ref.ties, strict=True):
+            np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-7)
+            assert e == pytest.approx(e_ref, rel=0, abs=1e-6)
+    assert kinds >= {"1 faces", "2 faces", "ambiguous"}, kinds
+
+
+def test_compiled_hypotheses_equal_the_python_selection(solved):
+    """On the inputs the reference solver gave refine_hypotheses, and harder ones."""
+    calls = list(HYPOTHESIS_INPUTS)
+    cube = build_cube()
     assert len(calls) >= 50
     # Harder inputs from the same calls: every candidate also 2-20 mm / 1-10 deg off (around
     # the de-duplication limits), and random sets of the cube's faces as "detected" (some

@@ -523,3 +523,293 @@ def refine_hypotheses(
     sqs = sqs[keep]
     out = np.argsort(errs, kind="mergesort")
     return Ts[out], errs[out], sqs[out]
+
+
+@nb.njit(cache=True, nogil=True)
+def _face_alpha(T: np.ndarray, f: np.ndarray) -> float:
+    """cos(view angle) of a face (centre, unit normal: f (6,) in the interface frame) under T_CI:
+    the cosine between the view ray to its centre and its -normal (0 for a centre at the eye)."""
+    x = T[0, 0] * f[0] + T[0, 1] * f[1] + T[0, 2] * f[2] + T[0, 3]
+    y = T[1, 0] * f[0] + T[1, 1] * f[1] + T[1, 2] * f[2] + T[1, 3]
+    z = T[2, 0] * f[0] + T[2, 1] * f[1] + T[2, 2] * f[2] + T[2, 3]
+    dot = (
+        (T[0, 0] * f[3] + T[0, 1] * f[4] + T[0, 2] * f[5]) * x
+        + (T[1, 0] * f[3] + T[1, 1] * f[4] + T[1, 2] * f[5]) * y
+        + (T[2, 0] * f[3] + T[2, 1] * f[4] + T[2, 2] * f[5]) * z
+    )
+    dist = math.sqrt(x * x + y * y + z * z)
+    return -dot / dist if dist > 0.0 else 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _visibility_mismatch(
+    T: np.ndarray, faces: np.ndarray, used_face: np.ndarray, K: np.ndarray, st: np.ndarray
+) -> int:
+    """10 per used face seen from behind, 1 per unused face that should be in clear view."""
+    bad = 0
+    for f in range(faces.shape[0]):
+        alpha = _face_alpha(T, faces[f])
+        if used_face[f]:
+            if alpha <= 0.0:
+                bad += 10
+            continue
+        if alpha <= st[8]:
+            continue
+        c = faces[f]
+        z = T[2, 0] * c[0] + T[2, 1] * c[1] + T[2, 2] * c[2] + T[2, 3]
+        if z > 0:
+            u = K[0, 0] * (T[0, 0] * c[0] + T[0, 1] * c[1] + T[0, 2] * c[2] + T[0, 3]) / z + K[0, 2]
+            v = K[1, 1] * (T[1, 0] * c[0] + T[1, 1] * c[1] + T[1, 2] * c[2] + T[1, 3]) / z + K[1, 2]
+            if 0 <= u < st[10] and 0 <= v < st[11]:
+                bad += 1
+    return bad
+
+
+@nb.njit(cache=True, nogil=True)
+def _best_hypothesis(
+    corners_I: np.ndarray,
+    pix: np.ndarray,
+    used: np.ndarray,
+    kept: np.ndarray,
+    cands: np.ndarray,
+    K: np.ndarray,
+    faces: np.ndarray,
+    det_face: np.ndarray,
+    st: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The best hypothesis on the corners of the ``used`` markers (and its ties), as
+    ``RigidSolver`` decides it: (hypotheses (R, 4, 4), chosen first; their RMS errors (R,);
+    the chosen one's squared residuals; ambiguous). R = 0 when nothing fits."""
+    m = used.shape[0]
+    n_used = 0
+    n_edge = 0
+    for k in range(m):
+        if used[k]:
+            n_used += 1
+        elif kept[k]:
+            n_edge += 1  # an edge-on marker left out of the fit
+    obj = np.empty((4 * n_used, 3))
+    img = np.empty((4 * n_used, 2))
+    obj_e = np.empty((4 * n_edge, 3))
+    img_e = np.empty((4 * n_edge, 2))
+    a = 0
+    b = 0
+    for k in range(m):
+        if used[k]:
+            obj[4 * a : 4 * a + 4] = corners_I[k]
+            img[4 * a : 4 * a + 4] = pix[k]
+            a += 1
+        elif kept[k]:
+            obj_e[4 * b : 4 * b + 4] = corners_I[k]
+            img_e[4 * b : 4 * b + 4] = pix[k]
+            b += 1
+    used_faces = np.empty((n_used, 6))
+    used_face = np.zeros(faces.shape[0], dtype=np.bool_)
+    a = 0
+    for k in range(m):
+        if used[k]:
+            used_faces[a] = faces[det_face[k]]
+            used_face[det_face[k]] = True
+            a += 1
+    Ts, errs, sqs = refine_hypotheses(
+        obj, img, K, cands, st[2], st[3], int(st[4]), used_faces
+    )
+    r = errs.shape[0]
+    if r == 0:
+        return Ts, errs, np.empty(0), False
+    n = 4 * n_used
+    best = errs[0]
+    noise = max(st[5], best)
+    tie_sq = (st[6] * noise) ** 2
+    tied = np.zeros(r, dtype=np.int64)  # indices into the refined list: the best, then ties
+    tied[0] = 0
+    count = 1
+    for k in range(1, r):
+        if n * errs[k] * errs[k] - n * best * best <= tie_sq and not _same_pose(
+            Ts[k], Ts[0], 0.01, 5.0
+        ):
+            tied[count] = k
+            count += 1
+    if count > 1 and n_edge > 0:
+        # The edge-on markers' corners (ill-defined along their edges) rule out the hypotheses
+        # that misplace them.
+        s_extra = np.empty(count)
+        for j in range(count):
+            s_extra[j] = squared_residuals(obj_e, img_e, K, Ts[tied[j]]).sum()
+        lowest = s_extra.min()
+        keep = 0
+        for j in range(count):
+            if s_extra[j] - lowest <= (st[6] * st[9]) ** 2:
+                tied[keep] = tied[j]
+                keep += 1
+        if keep > 0:
+            count = keep
+    if count == 1:
+        k = tied[0]
+        return Ts[k : k + 1].copy(), errs[k : k + 1].copy(), sqs[k].copy(), False
+    # Statistically equal on the corners: ambiguous. Visibility only orders the hypotheses
+    # (one predicting an undetected face in clear view last); ties of that by the error.
+    mismatch = np.empty(count, dtype=np.int64)
+    for j in range(count):
+        mismatch[j] = _visibility_mismatch(Ts[tied[j]], faces, used_face, K, st)
+    order = np.arange(count)
+    for i in range(1, count):  # stable insertion sort on (mismatch, error)
+        j = i
+        while j > 0:
+            p, q = order[j - 1], order[j]
+            if mismatch[q] < mismatch[p] or (
+                mismatch[q] == mismatch[p] and errs[tied[q]] < errs[tied[p]]
+            ):
+                order[j - 1], order[j] = q, p
+                j -= 1
+            else:
+                break
+    out_T = np.empty((count, 4, 4))
+    out_e = np.empty(count)
+    for j in range(count):
+        out_T[j] = Ts[tied[order[j]]]
+        out_e[j] = errs[tied[order[j]]]
+    return out_T, out_e, sqs[tied[order[0]]].copy(), True
+
+
+@nb.njit(cache=True, nogil=True)
+def _alpha_of(T_CA: np.ndarray) -> float:
+    """The paper's alpha of a marker pose: cos between p_CA and -z_A."""
+    ex, ey, ez = T_CA[0, 2], T_CA[1, 2], T_CA[2, 2]
+    px, py, pz = T_CA[0, 3], T_CA[1, 3], T_CA[2, 3]
+    dot = ex * px + ey * py + ez * pz
+    return -dot / math.sqrt((ex * ex + ey * ey + ez * ez) * (px * px + py * py + pz * pz))
+
+
+@nb.njit(cache=True, nogil=True)
+def _matmul4(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j] + A[i, 3] * B[3, j]
+
+
+@nb.njit(cache=True, nogil=True)
+def _prepend(T: np.ndarray, cands: np.ndarray) -> np.ndarray:
+    out = np.empty((cands.shape[0] + 1, 4, 4))
+    out[0] = T
+    out[1:] = cands
+    return out
+
+
+@nb.njit(
+    nb.types.Tuple(
+        (nb.float64[:, :, ::1], nb.float64[::1], nb.float64[::1], nb.boolean[::1], nb.boolean)
+    )(_F3, _F2, _F2, _F3, _F3, _F2, nb.int64[::1], _F2, nb.boolean, nb.float64[::1]),
+    cache=True,
+    nogil=True,
+)
+def solve_rigid(
+    pix: np.ndarray,
+    K: np.ndarray,
+    marker_A: np.ndarray,
+    corners_I: np.ndarray,
+    T_AI: np.ndarray,
+    faces: np.ndarray,
+    det_face: np.ndarray,
+    prior: np.ndarray,
+    has_prior: bool,
+    st: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The cube's pose from M detected markers at once (``RigidSolver.solve``; see there).
+
+    Args:
+        pix: undistorted corners (M, 4, 2) [px].
+        K: 3x3 intrinsics [px].
+        marker_A: a marker's corners in its frame (4, 3) [m].
+        corners_I: each marker's corners in the interface frame (M, 4, 3) [m].
+        T_AI: each marker's T_AI (M, 4, 4).
+        faces: every face of the cube, centre and unit normal in the interface frame (F, 6).
+        det_face: each marker's row in ``faces`` (M,).
+        prior: the last pose T_CI (a hypothesis when ``has_prior``).
+        st: the settings: ``RigidSettings``' max_marker_error, min_alpha, refine_ratio,
+            refine_px, max_candidates, corner_sigma, tie_sigmas, marker_outlier_px and
+            visibility_alpha, then the edge-on corner noise [px], the image width and height
+            [px].
+
+    Returns:
+        (hypotheses (R, 4, 4): the chosen pose, then those that tie with it; their RMS errors
+        (R,) [px]; the chosen pose's squared residuals, used markers in order [px^2]; which
+        markers were used (M,); ambiguous). R = 0: no pose fits.
+    """
+    m = pix.shape[0]
+    Ts, errs, ok = ippe_square(marker_A, pix, K)
+    kept = np.ones(m, dtype=np.bool_)  # not dropped as "no image of a square"
+    n_good = 0
+    for k in range(m):
+        if ok[k] and errs[k, 0] > st[0]:
+            kept[k] = False
+    used = kept.copy()
+    n_used = 0
+    for k in range(m):
+        if kept[k]:
+            n_used += 1
+            if ok[k] and _alpha_of(Ts[k, 0]) >= st[1]:
+                n_good += 1
+    if n_used == 0:
+        return np.empty((0, 4, 4)), np.empty(0), np.empty(0), used, False
+    # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
+    if n_good > 0 and n_good < n_used:
+        for k in range(m):
+            used[k] = kept[k] and ok[k] and _alpha_of(Ts[k, 0]) >= st[1]
+    # Every IPPE solution moved to the interface frame, and the prior.
+    n_c = 0
+    for k in range(m):
+        if kept[k] and ok[k]:
+            n_c += 2
+    cands = np.empty((n_c + (1 if has_prior else 0), 4, 4))
+    c = 0
+    for k in range(m):
+        if kept[k] and ok[k]:
+            for s in range(2):
+                _matmul4(Ts[k, s], T_AI[k], cands[c])
+                c += 1
+    if has_prior:
+        cands[c] = prior
+    hyps = np.empty((0, 4, 4))
+    herrs = np.empty(0)
+    hsq = np.empty(0)
+    amb = False
+    fitted = used.copy()  # the markers of the hypotheses returned
+    for _ in range(3):  # further passes only after dropping a marker
+        hyps, herrs, hsq, amb = _best_hypothesis(
+            corners_I, pix, used, kept, cands, K, faces, det_face, st
+        )
+        fitted[:] = used
+        n_used = 0
+        for k in range(m):
+            if used[k]:
+                n_used += 1
+        if herrs.shape[0] == 0 or n_used < 2:
+            return hyps, herrs, hsq, fitted, amb
+        best = hyps[0]
+        # Markers edge-on under the joint pose are dropped when some are not.
+        n_keep = 0
+        for k in range(m):
+            if used[k] and _face_alpha(best, faces[det_face[k]]) >= st[1]:
+                n_keep += 1
+        if 0 < n_keep < n_used:
+            for k in range(m):
+                if used[k] and not _face_alpha(best, faces[det_face[k]]) >= st[1]:
+                    used[k] = False
+            cands = _prepend(best, cands)
+            continue
+        # The worst marker's mean squared corner error against the outlier limit.
+        worst = -1
+        worst_sq = -1.0
+        a = 0
+        for k in range(m):
+            if used[k]:
+                e = hsq[4 * a] + hsq[4 * a + 1] + hsq[4 * a + 2] + hsq[4 * a + 3]
+                if e > worst_sq:
+                    worst, worst_sq = k, e
+                a += 1
+        if worst_sq <= 4.0 * st[7] * st[7]:
+            return hyps, herrs, hsq, fitted, amb
+        used[worst] = False
+        cands = _prepend(best, cands)
+    return hyps, herrs, hsq, fitted, amb

@@ -37,9 +37,8 @@ from teleimpedance.tracking.geometry import (
 from teleimpedance.tracking.pnp import (
     MAX_ITERATIONS,
     ippe_square,
-    refine_hypotheses,
     refine_pose,
-    squared_residuals,
+    solve_rigid,
     undistort_points,
 )
 
@@ -280,11 +279,6 @@ def _rms(
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
-def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -> bool:
-    dp, dr = pose_error(A, B)
-    return dp < max_dp and dr < max_dr_deg
-
-
 class RigidSolver:
     """One PnP over all visible corners of the cube (see the module docstring)."""
 
@@ -298,11 +292,25 @@ class RigidSolver:
         self._centres_I = np.array([f.T_IA[:3, 3] for f in cube.faces])  # (F, 3) [m]
         self._normals_I = np.array([f.T_IA[:3, 2] for f in cube.faces])  # (F, 3) unit
         self._obj_cache: dict[tuple[int, ...], np.ndarray] = {}
-        self._faces_cache: dict[tuple[int, ...], np.ndarray] = {}
-        self._T_AI_cache: dict[tuple, np.ndarray] = {}  # stacked T_AI per candidate layout
         self._face_geom = {
             f.marker_id: (*f.T_IA[:3, 3].tolist(), *f.T_IA[:3, 2].tolist()) for f in cube.faces
         }
+        # solve_rigid's inputs: per id combination (corners_I, T_AI, face rows), all faces, settings
+        self._marker_geometry: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
+        self._all_faces = np.array([self._face_geom[i] for i in self._face_ids]).reshape(-1, 6)
+        st = self.settings
+        self._solve_settings = [
+            st.max_marker_error,
+            st.min_alpha,
+            st.refine_ratio,
+            st.refine_px,
+            float(st.max_candidates),
+            st.corner_sigma,
+            st.tie_sigmas,
+            st.marker_outlier_px,
+            st.visibility_alpha,
+            EDGE_ON_SIGMA_PX,
+        ]
 
     def _object_points(self, ids: tuple[int, ...]) -> np.ndarray:
         """The corners of the markers ``ids`` in the interface frame, stacked, (4 N, 3) [m]
@@ -313,17 +321,6 @@ class RigidSolver:
             obj.setflags(write=False)
             self._obj_cache[ids] = obj
         return obj
-
-    def _faces(self, ids: list[int]) -> np.ndarray:
-        """Centre and unit normal of the faces ``ids`` in the interface frame, (F, 6) [m]
-        (cached per id combination)."""
-        key = tuple(ids)
-        faces = self._faces_cache.get(key)
-        if faces is None:
-            faces = np.array([self._face_geom[i] for i in ids], dtype=np.float64).reshape(-1, 6)
-            faces.setflags(write=False)
-            self._faces_cache[key] = faces
-        return faces
 
     def face_alpha_list(self, T_CI: np.ndarray, ids: list[int]) -> list[float]:
         """:meth:`face_alphas` of the faces ``ids`` as a list, in plain float arithmetic (the
@@ -354,95 +351,46 @@ class RigidSolver:
         n = self._normals_I @ R.T
         return -(n * c).sum(axis=1) / np.sqrt((c * c).sum(axis=1))
 
-    def _visibility_mismatch(
-        self, T_CI: np.ndarray, detected: set[int], K: np.ndarray, size: tuple[int, int]
-    ) -> int:
-        bad = 0
-        w, h = size
-        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_CI[:3].tolist()
-        fx, cx, fy, cy = float(K[0, 0]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
-        alphas = self.face_alpha_list(T_CI, self._face_ids)
-        for marker_id, alpha in zip(self._face_ids, alphas, strict=True):
-            if marker_id in detected:
-                if alpha <= 0.0:
-                    bad += 10  # seen from behind: impossible
-                continue
-            if alpha <= self.settings.visibility_alpha:
-                continue
-            x0, y0, z0 = self._face_geom[marker_id][:3]
-            z = r20 * x0 + r21 * y0 + r22 * z0 + tz
-            if z > 0:
-                u = fx * (r00 * x0 + r01 * y0 + r02 * z0 + tx) / z + cx
-                v = fy * (r10 * x0 + r11 * y0 + r12 * z0 + ty) / z + cy
-                if 0 <= u < w and 0 <= v < h:
-                    bad += 1
-        return bad
-
     def solve(
         self,
         detections: list[Detection],
-        marker_poses: list[MarkerPose],
         K: np.ndarray,
         D: np.ndarray,
         image_size: tuple[int, int],
         prior_T_CI: np.ndarray | None = None,
     ) -> RigidSolution | None:
-        """The cube's pose T_CI from all detections, or None when nothing fits."""
-        bad = {m.marker_id for m in marker_poses if m.errors[0] > self.settings.max_marker_error}
-        detections = [d for d in detections if d.marker_id not in bad]
-        marker_poses = [m for m in marker_poses if m.marker_id not in bad]
+        """The cube's pose T_CI from all detections, or None when nothing fits: both IPPE poses
+        of every marker (and the prior) as hypotheses, scored and refined on all corners, with
+        the checks of the module docstring, in one compiled call (:func:`pnp.solve_rigid`)."""
         if not detections:
             return None
-        used = [d.marker_id for d in detections]
-        # Undistorted once: candidates are scored and refined in the pinhole image.
-        pix_all = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
-        by_id = {d.marker_id: pix_all[4 * k : 4 * k + 4] for k, d in enumerate(detections)}
-        # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
-        good = [m.marker_id for m in marker_poses if m.alpha >= self.settings.min_alpha]
-        if good and len(good) < len(used):
-            used = [i for i in used if i in good]
-        # Every IPPE solution moved to the interface frame (one batched product), and the prior.
-        T_CA = [T for m in marker_poses for T in m.solutions]
-        if prior_T_CI is not None:
-            T_CA.append(prior_T_CI)
-        key = (tuple((m.marker_id, len(m.solutions)) for m in marker_poses), prior_T_CI is not None)
-        T_AI = self._T_AI_cache.get(key)
-        if T_AI is None:
-            T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
-            T_AI = np.array(T_AI + [_IDENTITY] * key[1]).reshape(-1, 4, 4)
-            self._T_AI_cache[key] = T_AI
-        cands = np.matmul(np.array(T_CA), T_AI) if T_CA else np.empty((0, 4, 4))
-        best = None
-        for _ in range(3):  # further passes only after dropping a marker
-            obj = self._object_points(tuple(used))
-            pix = np.concatenate([by_id[i] for i in used])
-            # Edge-on markers left out of the fit still tell a flipped hypothesis apart.
-            edge_on = [i for i in by_id if i not in used and i in self._corners_I]
-            extra = None
-            if edge_on:
-                extra = (
-                    self._object_points(tuple(edge_on)),
-                    np.concatenate([by_id[i] for i in edge_on]),
-                )
-            best = self._best(obj, pix, cands, K, set(used), image_size, prior_T_CI, extra)
-            if best is None or len(used) < 2:
-                return best
-            keep = [a >= self.settings.min_alpha for a in self.face_alpha_list(best.T_CI, used)]
-            if not all(keep) and any(keep):
-                used = [i for i, k in zip(used, keep, strict=True) if k]
-                cands = np.concatenate([best.T_CI[None], cands])
-                continue
-            sq = best.sq_residuals
-            if sq is None:
-                sq = squared_residuals(obj, pix, K, best.T_CI)
-            # The worst marker's mean squared corner error against the outlier limit.
-            per_marker = sq.reshape(-1, 4).sum(axis=1).tolist()
-            worst = max(range(len(per_marker)), key=per_marker.__getitem__)
-            if per_marker[worst] <= 4.0 * self.settings.marker_outlier_px**2:
-                return best
-            used = [i for k, i in enumerate(used) if k != worst]
-            cands = np.concatenate([best.T_CI[None], cands])
-        return best
+        ids = tuple(d.marker_id for d in detections)
+        geometry = self._marker_geometry.get(ids)
+        if geometry is None:
+            geometry = (
+                np.array([self._corners_I[i] for i in ids]),
+                np.array([self._T_AI[i] for i in ids]),
+                np.array([self._face_ids.index(i) for i in ids], dtype=np.int64),
+            )
+            self._marker_geometry[ids] = geometry
+        pix = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
+        hyps, errs, sq, used, ambiguous = solve_rigid(
+            pix.reshape(-1, 4, 2),
+            K,
+            self._marker_corners_A,
+            geometry[0],
+            geometry[1],
+            self._all_faces,
+            geometry[2],
+            _IDENTITY if prior_T_CI is None else prior_T_CI,
+            prior_T_CI is not None,
+            np.array([*self._solve_settings, float(image_size[0]), float(image_size[1])]),
+        )
+        if len(errs) == 0:
+            return None
+        marker_ids = sorted(i for i, u in zip(ids, used.tolist(), strict=True) if u)
+        rest = tuple((hyps[k], float(errs[k])) for k in range(1, len(errs)))
+        return RigidSolution(hyps[0], float(errs[0]), marker_ids, bool(ambiguous), sq, rest)
 
     def track(
         self,
@@ -490,60 +438,6 @@ class RigidSolver:
         cannot be told apart from the best one (``best_sq_sum``, RMS ``best_rms``) [px]."""
         noise = max(self.settings.corner_sigma, best_rms)
         return sq_sum - best_sq_sum <= (self.settings.tie_sigmas * noise) ** 2
-
-    def _best(
-        self,
-        obj: np.ndarray,
-        pix: np.ndarray,
-        cands: np.ndarray,
-        K: np.ndarray,
-        detected: set[int],
-        image_size: tuple[int, int],
-        prior: np.ndarray | None,
-        extra: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> RigidSolution | None:
-        s = self.settings
-        ids = sorted(detected)
-        Ts, errs, sqs = refine_hypotheses(
-            obj, pix, K, cands, s.refine_ratio, s.refine_px, s.max_candidates, self._faces(ids)
-        )
-        if len(errs) == 0:
-            return None
-        # (RMS, T_CI, squared residuals), best first
-        refined = list(zip(errs.tolist(), Ts, sqs, strict=True))
-        best_err = refined[0][0]
-        n = len(refined[0][2])
-        ties = [
-            r
-            for r in refined[1:]
-            if self.ties(n * r[0] * r[0], n * best_err * best_err, best_err)
-            and not _same_pose(r[1], refined[0][1], 0.01, 5.0)
-        ]
-        if ties and extra is not None:
-            # The edge-on markers' corners (ill-defined along their edges: EDGE_ON_SIGMA_PX)
-            # rule out the hypotheses that misplace them.
-            tied = [refined[0], *ties]
-            s_extra = [float(squared_residuals(extra[0], extra[1], K, r[1]).sum()) for r in tied]
-            lowest = min(s_extra)
-            keep = [
-                r
-                for r, e in zip(tied, s_extra, strict=True)
-                if e - lowest <= (s.tie_sigmas * EDGE_ON_SIGMA_PX) ** 2
-            ]
-            keep = keep or tied
-            refined, ties = [keep[0]], keep[1:]
-            best_err = keep[0][0]
-        if not ties:
-            return RigidSolution(refined[0][1], best_err, ids, False, refined[0][2])
-        # Statistically equal on the corners: the frame is ambiguous. Visibility only orders
-        # the hypotheses (the one predicting an undetected face in clear view last); the
-        # tracker resolves the tie with the motion gate or reports it.
-        tied = [refined[0], *ties]
-        tied.sort(key=lambda r: (self._visibility_mismatch(r[1], detected, K, image_size), r[0]))
-        err, T, sq = tied[0]
-        rest = tuple((r[1], r[0]) for r in tied[1:])
-        return RigidSolution(T, err, ids, True, sq, rest)
-
 
 @dataclass(frozen=True)
 class TrackerConfig:
@@ -776,9 +670,7 @@ class CubeTracker:
         if prior is not None and tracking and self.solver.settings.track_px > 0:
             sol = self.solver.track(detections, K, D, prior)
         if sol is None:
-            if poses is None:
-                poses = ippe_marker_poses(detections, self.cube, K, D)
-            sol = self.solver.solve(detections, poses, K, D, image_size, prior)
+            sol = self.solver.solve(detections, K, D, image_size, prior)
         if sol is None:
             return TrackResult(False, reason="no consistent pose")
         if sol.rms > c.max_reprojection_error:
