@@ -311,6 +311,15 @@ class RigidSolver:
             st.visibility_alpha,
             EDGE_ON_SIGMA_PX,
         ]
+        self._settings_by_size: dict[tuple[int, int], np.ndarray] = {}
+
+    def _settings_vector(self, image_size: tuple[int, int]) -> np.ndarray:
+        """solve_rigid's settings for images of ``image_size`` (cached: one size per camera)."""
+        vector = self._settings_by_size.get(image_size)
+        if vector is None:
+            vector = np.array([*self._solve_settings, *map(float, image_size)])
+            self._settings_by_size[image_size] = vector
+        return vector
 
     def _object_points(self, ids: tuple[int, ...]) -> np.ndarray:
         """The corners of the markers ``ids`` in the interface frame, stacked, (4 N, 3) [m]
@@ -384,7 +393,7 @@ class RigidSolver:
             geometry[2],
             _IDENTITY if prior_T_CI is None else prior_T_CI,
             prior_T_CI is not None,
-            np.array([*self._solve_settings, float(image_size[0]), float(image_size[1])]),
+            self._settings_vector(image_size),
         )
         if len(errs) == 0:
             return None
