@@ -8,11 +8,13 @@ No gating, no filtering.
 
 ``rigid`` (the default): all visible corners as one rigid body. Candidates are both IPPE solutions
 of every detected marker (moved to the interface frame) plus the last accepted pose; the best few
-distinct ones are refined by Levenberg-Marquardt over all corners. Ties in reprojection error (the
-planar pose ambiguity of a single face) are broken by visibility (a candidate that predicts a face
-in clear view that was not detected, or a detected face seen from behind, loses) and then by
-closeness to the last pose. A marker that does not fit the others is dropped (outlier). The result
-is gated against the last accepted pose, and filtered (constant-velocity Kalman or One Euro).
+distinct ones are refined by Levenberg-Marquardt over all corners (the search is one compiled
+call, :func:`~teleimpedance.tracking.pnp.solve_rigid`). Hypotheses the corners cannot tell apart
+statistically (the planar pose ambiguity of a single face) make the frame ambiguous: visibility
+only orders them (one predicting a face in clear view that was not detected comes last), and the
+motion gate takes one a hand can reach from the last pose, or the frame is reported ambiguous. A
+marker that does not fit the others is dropped (outlier). The result is gated against the last
+accepted pose, and filtered (constant-velocity Kalman or One Euro).
 """
 
 from __future__ import annotations
