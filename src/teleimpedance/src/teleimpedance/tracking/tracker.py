@@ -570,7 +570,16 @@ class CubeTracker:
             )
             for i in cube.ids
         }
+        self._white_by_ids: dict[tuple[int, ...], np.ndarray] = {}
         self.reset()
+
+    def _white_cells(self, ids: tuple[int, ...]) -> np.ndarray:
+        """The markers' border_white_cells stacked, (M, 4, n) (cached per id combination)."""
+        white = self._white_by_ids.get(ids)
+        if white is None:
+            white = np.array([self._white[i] for i in ids])
+            self._white_by_ids[ids] = white
+        return white
 
     def reset(self) -> None:
         """Forget the history (last pose, gate and filter state)."""
@@ -600,7 +609,7 @@ class CubeTracker:
                 refined = refine_markers_by_strips(
                     gray,
                     np.array([d.corners for d in detections]),
-                    np.array([self._white[d.marker_id] for d in detections]),
+                    self._white_cells(tuple(d.marker_id for d in detections)),
                 )
                 detections = [
                     Detection(d.marker_id, c) for d, c in zip(detections, refined, strict=True)
@@ -726,14 +735,15 @@ class CubeTracker:
         hand can reach from the last pose and the others not, or clearly farther), never
         guessed; a hypothesis no hand can reach is gated until it persists, unambiguous."""
         c = self.config
-        hyps = [(self.T_WhC @ sol.T_CI, sol.rms)]
-        hyps += [(self.T_WhC @ T, e) for T, e in sol.ties]
         last_t = self._last_t
         if self._last_T_WhI is None or last_t is None or t - last_t > c.gate_timeout:
             self._gated.clear()
             if sol.ambiguous:
-                return None, sol.rms, f"ambiguous: {len(hyps)} poses fit the corners equally"
-            return hyps[0][0], sol.rms, ""
+                n = 1 + len(sol.ties)
+                return None, sol.rms, f"ambiguous: {n} poses fit the corners equally"
+            return self.T_WhC @ sol.T_CI, sol.rms, ""
+        hyps = [(self.T_WhC @ sol.T_CI, sol.rms)]
+        hyps += [(self.T_WhC @ T, e) for T, e in sol.ties]
         dt = max(t - last_t, 0.0)
         moves = sorted((self._motion(T, dt), k) for k, (T, _) in enumerate(hyps))
         m0, k0 = moves[0]
