@@ -111,15 +111,8 @@ class ReferenceSolver(RigidSolver):
     hypotheses already compiled: ``refine_hypotheses``, compared with Python below)."""
 
     def _faces(self, ids: list[int]) -> np.ndarray:
-        """Centre and unit normal of the faces ``ids`` in the interface frame, (F, 6) [m]
-        (cached per id combination)."""
-        key = tuple(ids)
-        faces = self.__dict__.setdefault('faces_cache', {}).get(key)
-        if faces is None:
-            faces = np.array([self._face_geom[i] for i in ids], dtype=np.float64).reshape(-1, 6)
-            faces.setflags(write=False)
-            self.__dict__['faces_cache'][key] = faces
-        return faces
+        """Centre and unit normal of the faces ``ids`` in the interface frame, (F, 6) [m]."""
+        return np.array([self._face_geom[i] for i in ids], dtype=np.float64).reshape(-1, 6)
 
 
     def _visibility_mismatch(
@@ -172,14 +165,11 @@ class ReferenceSolver(RigidSolver):
             used = [i for i in used if i in good]
         # Every IPPE solution moved to the interface frame (one batched product), and the prior.
         T_CA = [T for m in marker_poses for T in m.solutions]
+        T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
         if prior_T_CI is not None:
             T_CA.append(prior_T_CI)
-        key = (tuple((m.marker_id, len(m.solutions)) for m in marker_poses), prior_T_CI is not None)
-        T_AI = None
-        if T_AI is None:
-            T_AI = [self._T_AI[m.marker_id] for m in marker_poses for _ in m.solutions]
-            T_AI = np.array(T_AI + [np.eye(4)] * key[1]).reshape(-1, 4, 4)
-        cands = np.matmul(np.array(T_CA), T_AI) if T_CA else np.empty((0, 4, 4))
+            T_AI.append(np.eye(4))
+        cands = np.matmul(np.array(T_CA), np.array(T_AI)) if T_CA else np.empty((0, 4, 4))
         best = None
         for _ in range(3):  # further passes only after dropping a marker
             obj = self._object_points(tuple(used))

@@ -428,6 +428,22 @@ def _same_pose(A: np.ndarray, B: np.ndarray, max_dp: float, max_dr_deg: float) -
     return dp < max_dp and math.degrees(math.acos(c)) < max_dr_deg
 
 
+@nb.njit(cache=True, nogil=True)
+def _face_alpha(T: np.ndarray, f: np.ndarray) -> float:
+    """cos(view angle) of a face (centre, unit normal: f (6,) in the interface frame) under T_CI:
+    the cosine between the view ray to its centre and its -normal (0 for a centre at the eye)."""
+    x = T[0, 0] * f[0] + T[0, 1] * f[1] + T[0, 2] * f[2] + T[0, 3]
+    y = T[1, 0] * f[0] + T[1, 1] * f[1] + T[1, 2] * f[2] + T[1, 3]
+    z = T[2, 0] * f[0] + T[2, 1] * f[1] + T[2, 2] * f[2] + T[2, 3]
+    dot = (
+        (T[0, 0] * f[3] + T[0, 1] * f[4] + T[0, 2] * f[5]) * x
+        + (T[1, 0] * f[3] + T[1, 1] * f[4] + T[1, 2] * f[5]) * y
+        + (T[2, 0] * f[3] + T[2, 1] * f[4] + T[2, 2] * f[5]) * z
+    )
+    dist = math.sqrt(x * x + y * y + z * z)
+    return -dot / dist if dist > 0.0 else 0.0
+
+
 @nb.njit(
     nb.types.Tuple((nb.float64[:, :, ::1], _F1_OUT, nb.float64[:, ::1]))(
         _F2, _F2, _F2, _F3, nb.float64, nb.float64, nb.int64, _F2
@@ -502,18 +518,7 @@ def refine_hypotheses(
         # Every detected face must face the camera (alpha > 0) under this pose.
         front[count] = True
         for f in range(faces.shape[0]):
-            c = faces[f, :3]
-            nv = faces[f, 3:]
-            x = T[0, 0] * c[0] + T[0, 1] * c[1] + T[0, 2] * c[2] + T[0, 3]
-            y = T[1, 0] * c[0] + T[1, 1] * c[1] + T[1, 2] * c[2] + T[1, 3]
-            z = T[2, 0] * c[0] + T[2, 1] * c[1] + T[2, 2] * c[2] + T[2, 3]
-            dot = (
-                (T[0, 0] * nv[0] + T[0, 1] * nv[1] + T[0, 2] * nv[2]) * x
-                + (T[1, 0] * nv[0] + T[1, 1] * nv[1] + T[1, 2] * nv[2]) * y
-                + (T[2, 0] * nv[0] + T[2, 1] * nv[1] + T[2, 2] * nv[2]) * z
-            )
-            dist = math.sqrt(x * x + y * y + z * z)
-            if not (dist > 0.0 and -dot / dist > 0.0):
+            if not _face_alpha(T, faces[f]) > 0.0:
                 front[count] = False
                 break
         count += 1
@@ -523,22 +528,6 @@ def refine_hypotheses(
     sqs = sqs[keep]
     out = np.argsort(errs, kind="mergesort")
     return Ts[out], errs[out], sqs[out]
-
-
-@nb.njit(cache=True, nogil=True)
-def _face_alpha(T: np.ndarray, f: np.ndarray) -> float:
-    """cos(view angle) of a face (centre, unit normal: f (6,) in the interface frame) under T_CI:
-    the cosine between the view ray to its centre and its -normal (0 for a centre at the eye)."""
-    x = T[0, 0] * f[0] + T[0, 1] * f[1] + T[0, 2] * f[2] + T[0, 3]
-    y = T[1, 0] * f[0] + T[1, 1] * f[1] + T[1, 2] * f[2] + T[1, 3]
-    z = T[2, 0] * f[0] + T[2, 1] * f[1] + T[2, 2] * f[2] + T[2, 3]
-    dot = (
-        (T[0, 0] * f[3] + T[0, 1] * f[4] + T[0, 2] * f[5]) * x
-        + (T[1, 0] * f[3] + T[1, 1] * f[4] + T[1, 2] * f[5]) * y
-        + (T[2, 0] * f[3] + T[2, 1] * f[4] + T[2, 2] * f[5]) * z
-    )
-    dist = math.sqrt(x * x + y * y + z * z)
-    return -dot / dist if dist > 0.0 else 0.0
 
 
 @nb.njit(cache=True, nogil=True)
@@ -739,23 +728,16 @@ def solve_rigid(
     m = pix.shape[0]
     Ts, errs, ok = ippe_square(marker_A, pix, K)
     kept = np.ones(m, dtype=np.bool_)  # not dropped as "no image of a square"
-    n_good = 0
+    good = np.zeros(m, dtype=np.bool_)  # kept, and not seen nearly edge-on by its own pose
     for k in range(m):
-        if ok[k] and errs[k, 0] > st[0]:
-            kept[k] = False
-    used = kept.copy()
-    n_used = 0
-    for k in range(m):
-        if kept[k]:
-            n_used += 1
-            if ok[k] and _alpha_of(Ts[k, 0]) >= st[1]:
-                n_good += 1
+        kept[k] = not (ok[k] and errs[k, 0] > st[0])
+        good[k] = kept[k] and ok[k] and _alpha_of(Ts[k, 0]) >= st[1]
+    n_good = good.sum()
+    n_used = kept.sum()
     if n_used == 0:
-        return np.empty((0, 4, 4)), np.empty(0), np.empty(0), used, False
+        return np.empty((0, 4, 4)), np.empty(0), np.empty(0), kept.copy(), False
     # Markers seen nearly edge-on (by their own IPPE pose) stay out when better ones exist.
-    if n_good > 0 and n_good < n_used:
-        for k in range(m):
-            used[k] = kept[k] and ok[k] and _alpha_of(Ts[k, 0]) >= st[1]
+    used = good.copy() if 0 < n_good < n_used else kept.copy()
     # Every IPPE solution moved to the interface frame, and the prior.
     n_c = 0
     for k in range(m):
@@ -780,10 +762,7 @@ def solve_rigid(
             corners_I, pix, used, kept, cands, K, faces, det_face, st
         )
         fitted[:] = used
-        n_used = 0
-        for k in range(m):
-            if used[k]:
-                n_used += 1
+        n_used = used.sum()
         if herrs.shape[0] == 0 or n_used < 2:
             return hyps, herrs, hsq, fitted, amb
         best = hyps[0]
