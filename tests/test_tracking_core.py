@@ -461,14 +461,14 @@ def test_the_tracking_fast_path_gives_the_full_search_pose(cube, renderer):
     for yaw, faces in ((45.0, 2), (0.0, 1)):
         tracker = CubeTracker(cube, T_WhC, TrackerConfig(filter="none"))
         calls = {"fast": 0}
-        track = tracker.solver.track
+        track = tracker.solver.track_corners
 
         def counting_track(*args, _track=track, _calls=calls, **kwargs):
             sol = _track(*args, **kwargs)
             _calls["fast"] += sol is not None
             return sol
 
-        tracker.solver.track = counting_track  # type: ignore[method-assign]
+        tracker.solver.track_corners = counting_track  # type: ignore[method-assign]
         n = 12
         for k in range(n):
             t = k / 30.0

@@ -91,21 +91,21 @@ def test_the_gate_takes_the_reachable_tie_and_holds_an_unreachable_jump(cube):
     flip = T_CWh @ make_T(Rotation.from_euler("x", 45, degrees=True), [0.0, 0.05, 0.0])
     tracker._last_T_WhI, tracker._last_t = T_WhC @ A, 0.0
     sol = RigidSolution(flip, 0.04, [1], True, None, ((near, 0.44),))
-    T, err, why = tracker._decide(sol, 1 / 30)
+    T, _, err, why = tracker._decide(sol, 1 / 30)
     assert why == "" and err == 0.44 and pose_error(T, T_WhC @ near)[1] < 1e-6
     # Two ties both reachable and about as close: reported, not guessed.
     close = T_CWh @ make_T(Rotation.from_euler("z", -3, degrees=True), [0.0, 0.0, 0.0])
     sol = RigidSolution(near, 0.1, [1], True, None, ((close, 0.1),))
-    T, _, why = tracker._decide(sol, 1 / 30)
+    T, _, _, why = tracker._decide(sol, 1 / 30)
     assert T is None and why.startswith("ambiguous")
     # An unambiguous pose no hand reaches in 33 ms: gated twice, believed the third time.
     turned = T_CWh @ make_T(Rotation.from_euler("x", 90, degrees=True), [0.0, 0.05, 0.0])
     jump = RigidSolution(turned, 0.1, [1, 4], False)
-    reasons = [tracker._decide(jump, (1 + k) / 60)[2] for k in range(3)]
+    reasons = [tracker._decide(jump, (1 + k) / 60)[3] for k in range(3)]
     assert reasons[0].startswith("gated") and reasons[1].startswith("gated") and reasons[2] == ""
     # At acquisition an ambiguity is never resolved.
     tracker.reset()
-    T, _, why = tracker._decide(RigidSolution(flip, 0.04, [1], True, None, ((near, 0.05),)), 0.0)
+    T, _, _, why = tracker._decide(RigidSolution(flip, 0.04, [1], True, None, ((near, 0.05),)), 0.0)
     assert T is None and why.startswith("ambiguous")
 
 

@@ -315,15 +315,16 @@ def solved():
     tracker = CubeTracker(cube, np.eye(4))
     reference = ReferenceSolver(cube)
     pairs = []
-    solve = tracker.solver.solve
+    solve = tracker.solver.solve_corners
 
-    def both(detections, K, D, image_size, prior=None):
-        out = solve(detections, K, D, image_size, prior)
+    def both(ids, corners, K, D, image_size, prior=None):
+        out = solve(ids, corners, K, D, image_size, prior)
+        detections = [Detection(i, c) for i, c in zip(ids, corners, strict=True)]
         poses = ippe_marker_poses(detections, cube, K, D)
         pairs.append((out, reference.solve_reference(detections, poses, K, D, image_size, prior)))
         return out
 
-    tracker.solver.solve = both  # type: ignore[method-assign]
+    tracker.solver.solve_corners = both  # type: ignore[method-assign]
     centre = cube.face(cube.ids[0]).T_IA[:3, 3] * np.array([0, 0, 1.0])
     for T in random_view_poses(60, 6, K, 640, 480, centre, (0.3, 1.2), 60):
         tracker.reset()  # acquisition: the full search every frame

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -50,6 +52,8 @@ _IDENTITY = np.eye(4)
 _IDENTITY.setflags(write=False)
 _NO_DISTORTION = np.zeros(0)
 _NO_DISTORTION.setflags(write=False)
+_NO_CORNERS = np.zeros((0, 4, 2))
+_NO_CORNERS.setflags(write=False)
 
 _REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,
@@ -98,12 +102,41 @@ def make_detector(
     return cv2.aruco.ArucoDetector(cube.aruco_dictionary(), params)
 
 
-@dataclass(frozen=True)
-class Detection:
-    """One detected marker: id and its four corners in the image, OpenCV order, (4, 2) [px]."""
+class Detection(NamedTuple):
+    """One detected marker: id and its four corners in the image, OpenCV order, (4, 2) [px]
+    (a named tuple: a frame makes several, and a dataclass costs more to build)."""
 
     marker_id: int
     corners: np.ndarray
+
+
+def detect_marker_corners(
+    detector: cv2.aruco.ArucoDetector, gray: np.ndarray, cube_ids: frozenset[int]
+) -> tuple[tuple[int, ...], np.ndarray, int]:
+    """Detect the cube's markers as arrays (the per-frame path: no object per marker).
+
+    Returns:
+        The cube ids found, ascending (one per id: the largest if an id is seen twice), their
+        corners (M, 4, 2) float64 [px] in that order, and the number of markers of any id found.
+    """
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None or len(ids) == 0:
+        return (), _NO_CORNERS, 0
+    chosen: dict[int, int] = {}
+    for k, marker_id in enumerate(ids.ravel().tolist()):
+        if marker_id not in cube_ids:
+            continue
+        old = chosen.get(marker_id)
+        # Contour areas only when an id is seen twice.
+        if old is None or cv2.contourArea(corners[k].reshape(4, 2)) > cv2.contourArea(
+            corners[old].reshape(4, 2)
+        ):
+            chosen[marker_id] = k
+    if not chosen:
+        return (), _NO_CORNERS, len(ids)
+    found = tuple(sorted(chosen))
+    stacked = np.concatenate([corners[chosen[i]] for i in found]).astype(np.float64)
+    return found, stacked, len(ids)
 
 
 def detect_markers(
@@ -112,25 +145,23 @@ def detect_markers(
     """Detect the cube's markers.
 
     Returns:
-        The detections of cube ids (one per id: the largest if an id is seen twice) and the number
-        of markers of any id found in the image.
+        The detections of cube ids (one per id: the largest if an id is seen twice), ascending
+        by id, and the number of markers of any id found in the image.
     """
-    corners, ids, _ = detector.detectMarkers(gray)
-    if ids is None or len(ids) == 0:
-        return [], 0
-    # One conversion for all markers; contour areas only when an id is seen twice.
-    all_c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
-    best: dict[int, Detection] = {}
-    for k, marker_id in enumerate(ids.ravel().tolist()):
-        if cube.face(marker_id) is None:
-            continue
-        det = Detection(marker_id, all_c[k])
-        old = best.get(marker_id)
-        if old is None or cv2.contourArea(det.corners.astype(np.float32)) > cv2.contourArea(
-            old.corners.astype(np.float32)
-        ):
-            best[marker_id] = det
-    return [best[i] for i in sorted(best)], len(ids)
+    ids, corners, count = detect_marker_corners(detector, gray, frozenset(cube.ids))
+    return _detections(ids, corners), count
+
+
+def _detections(ids: tuple[int, ...], corners: np.ndarray) -> list[Detection]:
+    return [Detection(i, c) for i, c in zip(ids, corners, strict=True)]
+
+
+def _stack(detections: list[Detection]) -> tuple[tuple[int, ...], np.ndarray]:
+    """Ids and (M, 4, 2) float64 corners of ``detections``."""
+    if not detections:
+        return (), _NO_CORNERS
+    ids = tuple(d.marker_id for d in detections)
+    return ids, np.array([d.corners for d in detections], dtype=np.float64).reshape(-1, 4, 2)
 
 
 @dataclass(frozen=True)
@@ -251,19 +282,19 @@ class RigidSettings:
     track_px: float = 1.0
 
 
-@dataclass(frozen=True)
-class RigidSolution:
+class RigidSolution(NamedTuple):
     """T_CI (the best hypothesis on the corners), its RMS reprojection error [px], the markers
     used, and whether other, distinct hypotheses fit the corners equally well (``ties``: their
     (T_CI, RMS error [px]), best first); ``sq_residuals``: squared reprojection error of every
-    used corner, marker by marker [px^2] (None when not computed)."""
+    used corner, marker by marker [px^2] (None when not computed). One per frame: a named
+    tuple, cheaper to build than a dataclass."""
 
     T_CI: np.ndarray
     rms: float
     marker_ids: list[int]
     ambiguous: bool
-    sq_residuals: np.ndarray | None = field(default=None, repr=False, compare=False)
-    ties: tuple[tuple[np.ndarray, float], ...] = field(default=(), repr=False, compare=False)
+    sq_residuals: np.ndarray | None = None
+    ties: tuple[tuple[np.ndarray, float], ...] = ()
 
 
 def _project(obj_I: np.ndarray, T_CI: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -333,7 +364,7 @@ class RigidSolver:
             self._obj_cache[ids] = obj
         return obj
 
-    def face_alpha_list(self, T_CI: np.ndarray, ids: list[int]) -> list[float]:
+    def face_alpha_list(self, T_CI: np.ndarray, ids: Sequence[int]) -> list[float]:
         """:meth:`face_alphas` of the faces ``ids`` as a list, in plain float arithmetic (the
         per-frame path: for the 1-3 faces in view numpy's per-call cost is larger than the
         arithmetic; same values to a few ulp)."""
@@ -373,9 +404,20 @@ class RigidSolver:
         """The cube's pose T_CI from all detections, or None when nothing fits: both IPPE poses
         of every marker (and the prior) as hypotheses, scored and refined on all corners, with
         the checks of the module docstring, in one compiled call (:func:`pnp.solve_rigid`)."""
-        if not detections:
+        return self.solve_corners(*_stack(detections), K, D, image_size, prior_T_CI)
+
+    def solve_corners(
+        self,
+        ids: tuple[int, ...],
+        corners: np.ndarray,
+        K: np.ndarray,
+        D: np.ndarray,
+        image_size: tuple[int, int],
+        prior_T_CI: np.ndarray | None = None,
+    ) -> RigidSolution | None:
+        """:meth:`solve` from marker ids and their (M, 4, 2) corners [px]."""
+        if not ids:
             return None
-        ids = tuple(d.marker_id for d in detections)
         geometry = self._marker_geometry.get(ids)
         if geometry is None:
             geometry = (
@@ -384,9 +426,8 @@ class RigidSolver:
                 np.array([self._face_ids.index(i) for i in ids], dtype=np.int64),
             )
             self._marker_geometry[ids] = geometry
-        pix = undistort_points(np.concatenate([d.corners for d in detections]), K, D)
         hyps, errs, sq, used, ambiguous = solve_rigid(
-            pix.reshape(-1, 4, 2),
+            undistort_points(corners, K, D).reshape(-1, 4, 2),
             K,
             self._marker_corners_A,
             geometry[0],
@@ -419,14 +460,28 @@ class RigidSolver:
         marker's two IPPE poses; otherwise refining the last pose would keep a wrong one for as
         long as it still fits within ``track_px``.
         """
+        return self.track_corners(*_stack(detections), K, D, prior_T_CI)
+
+    def track_corners(
+        self,
+        ids: tuple[int, ...],
+        corners: np.ndarray,
+        K: np.ndarray,
+        D: np.ndarray,
+        prior_T_CI: np.ndarray,
+    ) -> RigidSolution | None:
+        """:meth:`track` from marker ids and their (M, 4, 2) corners [px]."""
         s = self.settings
-        ids = [d.marker_id for d in detections]
         keep = [a >= s.min_alpha for a in self.face_alpha_list(prior_T_CI, ids)]
         if not any(keep):
             return None
-        used = [i for i, k in zip(ids, keep, strict=True) if k]
-        obj = self._object_points(tuple(used))
-        img = np.concatenate([d.corners for d, k in zip(detections, keep, strict=True) if k])
+        if all(keep):
+            used = ids
+            img = corners
+        else:
+            used = tuple(i for i, k in zip(ids, keep, strict=True) if k)
+            img = corners[np.array(keep)]
+        obj = self._object_points(used)
         pix = undistort_points(img, K, D)
         T, sq = refine_pose(obj, pix, K, prior_T_CI, MAX_ITERATIONS)
         if T[2, 3] <= 0 or not math.isfinite(sq[0]):
@@ -560,6 +615,7 @@ class CubeTracker:
         self.config = config or TrackerConfig()
         self.detector = make_detector(cube, detector)
         self.solver = RigidSolver(cube, rigid)
+        self._cube_ids = frozenset(cube.ids)
         self.filter: PoseFilter = make_filter(self.config.filter, **(filter_params or {}))
         dictionary = cube.aruco_dictionary()
         self._white = {
@@ -603,20 +659,12 @@ class CubeTracker:
         D = np.asarray(D, dtype=np.float64).ravel()
         if not D.any():
             D = _NO_DISTORTION  # tested once here, not by every undistortion of the frame
-        detections, _ = detect_markers(self.detector, gray, self.cube)
-        if self.config.edge_refinement and self.config.fusion == "rigid":
-            if detections:
-                refined = refine_markers_by_strips(
-                    gray,
-                    np.array([d.corners for d in detections]),
-                    self._white_cells(tuple(d.marker_id for d in detections)),
-                )
-                detections = [
-                    Detection(d.marker_id, c) for d, c in zip(detections, refined, strict=True)
-                ]
-        result = self._fuse(detections, K, D, (gray.shape[1], gray.shape[0]), t)
-        result.detections = detections
-        result.markers_detected = len(detections)
+        ids, corners, _ = detect_marker_corners(self.detector, gray, self._cube_ids)
+        if ids and self.config.edge_refinement and self.config.fusion == "rigid":
+            corners = refine_markers_by_strips(gray, corners, self._white_cells(ids))
+        result = self._fuse(ids, corners, K, D, (gray.shape[1], gray.shape[0]), t)
+        result.detections = _detections(ids, corners)
+        result.markers_detected = len(ids)
         result.processing_time = time.perf_counter() - start
         return result
 
@@ -629,40 +677,40 @@ class CubeTracker:
         t: float,
     ) -> TrackResult:
         """Like :meth:`process`, from detections (no image)."""
-        result = self._fuse(detections, K, D, image_size, t)
+        result = self._fuse(*_stack(detections), K, D, image_size, t)
         result.detections = detections
         result.markers_detected = len(detections)
         return result
 
     def _fuse(
         self,
-        detections: list[Detection],
+        ids: tuple[int, ...],
+        corners: np.ndarray,
         K: np.ndarray,
         D: np.ndarray,
         image_size: tuple[int, int],
         t: float,
     ) -> TrackResult:
-        if not detections:
+        if not ids:
             return TrackResult(False, reason="no markers")
         if self.config.fusion == "rigid":
-            return self._fuse_rigid(detections, None, K, D, image_size, t)
+            return self._fuse_rigid(ids, corners, K, D, image_size, t)
+        detections = _detections(ids, corners)
         poses = ippe_marker_poses(detections, self.cube, K, D)
-        if self.config.fusion == "paper":
-            fused = fuse_paper(poses, self.cube, self.T_WhC, self.config.alpha_threshold)
-            if fused is None:
-                return TrackResult(False, reason="no marker above the alpha threshold")
-            T_CI = self.T_CWh @ fused.T_WhI
-            used = [d for d in detections if d.marker_id in fused.marker_ids]
-            err = self._rms_of(used, T_CI, K, D)
-            return TrackResult(
-                True,
-                fused.T_WhI,
-                fused.T_WhI,
-                marker_ids=fused.marker_ids,
-                weights=fused.weights,
-                reprojection_error=err,
-            )
-        return self._fuse_rigid(detections, poses, K, D, image_size, t)
+        fused = fuse_paper(poses, self.cube, self.T_WhC, self.config.alpha_threshold)
+        if fused is None:
+            return TrackResult(False, reason="no marker above the alpha threshold")
+        T_CI = self.T_CWh @ fused.T_WhI
+        used = [d for d in detections if d.marker_id in fused.marker_ids]
+        err = self._rms_of(used, T_CI, K, D)
+        return TrackResult(
+            True,
+            fused.T_WhI,
+            fused.T_WhI,
+            marker_ids=fused.marker_ids,
+            weights=fused.weights,
+            reprojection_error=err,
+        )
 
     def _rms_of(
         self, dets: list[Detection], T_CI: np.ndarray, K: np.ndarray, D: np.ndarray
@@ -675,8 +723,8 @@ class CubeTracker:
 
     def _fuse_rigid(
         self,
-        detections: list[Detection],
-        poses: list[MarkerPose] | None,
+        ids: tuple[int, ...],
+        corners: np.ndarray,
         K: np.ndarray,
         D: np.ndarray,
         image_size: tuple[int, int],
@@ -688,16 +736,16 @@ class CubeTracker:
         sol = None
         tracking = self._last_t is not None and 0 <= t - self._last_t <= c.filter_reset_gap
         if prior is not None and tracking and self.solver.settings.track_px > 0:
-            sol = self.solver.track(detections, K, D, prior)
+            sol = self.solver.track_corners(ids, corners, K, D, prior)
         if sol is None:
-            sol = self.solver.solve(detections, K, D, image_size, prior)
+            sol = self.solver.solve_corners(ids, corners, K, D, image_size, prior)
         if sol is None:
             return TrackResult(False, reason="no consistent pose")
         if sol.rms > c.max_reprojection_error:
             return TrackResult(
                 False, reason=f"reprojection error: {sol.rms:.1f} px", reprojection_error=sol.rms
             )
-        T_WhI, err, why = self._decide(sol, t)
+        T_WhI, T_CI, err, why = self._decide(sol, t)
         if T_WhI is None:
             return TrackResult(
                 False, reason=why, reprojection_error=sol.rms, ambiguous=sol.ambiguous
@@ -705,7 +753,6 @@ class CubeTracker:
         if self._last_t is not None and t - self._last_t > c.filter_reset_gap:
             self.filter.reset()
         self._last_T_WhI, self._last_t = T_WhI, t
-        T_CI = self.T_CWh @ T_WhI
         alphas = [max(a, 0.0) for a in self.solver.face_alpha_list(T_CI, sol.marker_ids)]
         total = sum(alphas)
         weights = [a / total for a in alphas] if total > 0 else [1 / len(alphas)] * len(alphas)
@@ -729,27 +776,31 @@ class CubeTracker:
             dr / (c.gate_rotation_deg + c.gate_angular_speed_deg * dt),
         )
 
-    def _decide(self, sol: RigidSolution, t: float) -> tuple[np.ndarray | None, float, str]:
-        """The pose to publish from the hypotheses of ``sol`` (T_WhI, its RMS error), or None
-        and the reason. An ambiguity is resolved only by the motion gate (one tied hypothesis a
-        hand can reach from the last pose and the others not, or clearly farther), never
-        guessed; a hypothesis no hand can reach is gated until it persists, unambiguous."""
+    def _decide(
+        self, sol: RigidSolution, t: float
+    ) -> tuple[np.ndarray | None, np.ndarray | None, float, str]:
+        """The pose to publish from the hypotheses of ``sol`` (T_WhI, the same pose T_CI, its RMS
+        error), or None, None and the reason. An ambiguity is resolved only by the motion gate
+        (one tied hypothesis a hand can reach from the last pose and the others not, or clearly
+        farther), never guessed; a hypothesis no hand can reach is gated until it persists,
+        unambiguous."""
         c = self.config
         last_t = self._last_t
         if self._last_T_WhI is None or last_t is None or t - last_t > c.gate_timeout:
             self._gated.clear()
             if sol.ambiguous:
                 n = 1 + len(sol.ties)
-                return None, sol.rms, f"ambiguous: {n} poses fit the corners equally"
-            return self.T_WhC @ sol.T_CI, sol.rms, ""
-        hyps = [(self.T_WhC @ sol.T_CI, sol.rms)]
-        hyps += [(self.T_WhC @ T, e) for T, e in sol.ties]
+                return None, None, sol.rms, f"ambiguous: {n} poses fit the corners equally"
+            return self.T_WhC @ sol.T_CI, sol.T_CI, sol.rms, ""
+        in_camera = [(sol.T_CI, sol.rms), *sol.ties]
+        hyps = [(self.T_WhC @ T, e) for T, e in in_camera]
         dt = max(t - last_t, 0.0)
         moves = sorted((self._motion(T, dt), k) for k, (T, _) in enumerate(hyps))
         m0, k0 = moves[0]
         if m0 <= 1.0:
             if len(moves) > 1 and moves[1][0] <= 1.0 and m0 > 0.5 * moves[1][0]:
                 return (
+                    None,
                     None,
                     sol.rms,
                     (
@@ -758,11 +809,11 @@ class CubeTracker:
                     ),
                 )
             self._gated.clear()
-            return hyps[k0][0], hyps[k0][1], ""
+            return hyps[k0][0], in_camera[k0][0], hyps[k0][1], ""
         # Faster than a hand: a new pose is believed once it persists, unambiguous.
         if sol.ambiguous:
             self._gated.clear()
-            return None, sol.rms, f"gated: {len(hyps)} equally fitting poses, none reachable"
+            return None, None, sol.rms, f"gated: {len(hyps)} equally fitting poses, none reachable"
         T_new = hyps[0][0]
         if self._gated:
             T_prev, t_prev = self._gated[-1]
@@ -776,8 +827,9 @@ class CubeTracker:
         if len(self._gated) >= c.gate_reacquire_frames:
             self._gated.clear()
             self.filter.reset()
-            return T_new, sol.rms, ""
+            return T_new, sol.T_CI, sol.rms, ""
         return (
+            None,
             None,
             sol.rms,
             (f"gated: jump from the last pose ({m0:.1f}x the motion a hand makes in {dt:.3f} s)"),
