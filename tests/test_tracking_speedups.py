@@ -69,6 +69,31 @@ def _strips_numpy(gray, c, w, max_shift=4.0, min_side=12.0) -> tuple[np.ndarray,
     return twice, "strips and offset level"
 
 
+def test_the_closed_form_square_homography_equals_the_linear_solve():
+    """The strips' square-to-quad homography in closed form is the 8x8 DLT solve it replaced
+    (to rounding), maps the square's corners onto the quad, and fails on a swapped corner."""
+    rng = np.random.default_rng(4)
+    side = 6.0
+    square = np.array([[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]])
+    for _ in range(300):
+        size = rng.uniform(15.0, 250.0)
+        quad = square / side * size + rng.uniform(-0.2, 0.2, (4, 2)) * size + rng.uniform(0, 400, 2)
+        A = np.zeros((8, 8))
+        b = quad.ravel()
+        for k, (x, y) in enumerate(square):
+            u, v = quad[k]
+            A[2 * k] = [x, y, 1, 0, 0, 0, -u * x, -u * y]
+            A[2 * k + 1] = [0, 0, 0, x, y, 1, -v * x, -v * y]
+        H_ref = np.append(np.linalg.solve(A, b), 1.0).reshape(3, 3)
+        H = edges.square_homography(side, quad)
+        np.testing.assert_allclose(H, H_ref, rtol=0, atol=1e-12 * np.abs(H_ref).max())
+        mapped = np.c_[square, np.ones(4)] @ H.T
+        np.testing.assert_allclose(mapped[:, :2] / mapped[:, 2:], quad, rtol=0, atol=1e-9)
+    swapped = quad[[1, 0, 2, 3]]
+    mapped = np.c_[square, np.ones(4)] @ edges.square_homography(side, swapped).T
+    assert not np.allclose(mapped[:, :2] / mapped[:, 2:], quad, atol=1e-3)
+
+
 @pytest.mark.parametrize("width", [640, 320])
 def test_compiled_strip_refinement_equals_the_numpy_glue(width):
     cube = build_cube()

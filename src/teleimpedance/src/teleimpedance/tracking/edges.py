@@ -49,6 +49,31 @@ def _bilinear(gray: np.ndarray, x: float, y: float) -> float:
 
 
 @nb.njit(cache=True, nogil=True)
+def _bilinear_inside(gray: np.ndarray, x: float, y: float) -> float:
+    """:func:`_bilinear` where no clamp applies (1 <= x <= w - 3, 1 <= y <= h - 3, a margin
+    against rounding): the same value with none of its bound checks."""
+    x0 = int(x)
+    y0 = int(y)
+    fx = x - x0
+    fy = y - y0
+    top = gray[y0, x0] * (1.0 - fx) + gray[y0, x0 + 1] * fx
+    bottom = gray[y0 + 1, x0] * (1.0 - fx) + gray[y0 + 1, x0 + 1] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
+@nb.njit(cache=True, nogil=True)
+def _segment_inside(gray: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """Whether the segment a-b lies where :func:`_bilinear_inside` applies."""
+    h, w = gray.shape
+    return (
+        min(ax, bx) >= 1.0
+        and max(ax, bx) <= w - 3.0
+        and min(ay, by) >= 1.0
+        and max(ay, by) <= h - 3.0
+    )
+
+
+@nb.njit(cache=True, nogil=True)
 def _fit_line(points: np.ndarray, count: int) -> tuple[float, float, float, float]:
     """Total-least-squares line through ``points[:count]`` (N, 2) [px]: the centroid and the
     scatter matrix's main axis, as (x, y, cos, sin)."""
@@ -232,14 +257,23 @@ def _crossing(
     ua: float,
     ub: float,
     level: float,
+    inside: bool,
 ) -> float:
     """Where the bilinear image along (bx, by) + u (nx, ny) crosses ``level`` between ``ua``
     (on one side of it) and ``ub`` (on the other), by bisection: a linear interpolation between
-    coarse profile samples is biased where a tone curve bends the profile."""
-    above = _bilinear(gray, bx + ua * nx, by + ua * ny) >= level
+    coarse profile samples is biased where a tone curve bends the profile. ``inside``: the
+    segment is where :func:`_bilinear_inside` applies."""
+    if inside:
+        above = _bilinear_inside(gray, bx + ua * nx, by + ua * ny) >= level
+    else:
+        above = _bilinear(gray, bx + ua * nx, by + ua * ny) >= level
     for _ in range(BISECTIONS):
         um = 0.5 * (ua + ub)
-        if (_bilinear(gray, bx + um * nx, by + um * ny) >= level) == above:
+        if inside:
+            value = _bilinear_inside(gray, bx + um * nx, by + um * ny)
+        else:
+            value = _bilinear(gray, bx + um * nx, by + um * ny)
+        if (value >= level) == above:
             ua = um
         else:
             ub = um
@@ -247,22 +281,25 @@ def _crossing(
 
 
 @nb.njit(cache=True, nogil=True)
-def _homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """The 3x3 homography (h33 = 1) mapping 4 points ``src`` to ``dst`` (4, 2)."""
-    A = np.zeros((8, 8))
-    b = np.zeros(8)
-    for k in range(4):
-        x, y = src[k, 0], src[k, 1]
-        u, v = dst[k, 0], dst[k, 1]
-        A[2 * k, 0], A[2 * k, 1], A[2 * k, 2] = x, y, 1.0
-        A[2 * k, 6], A[2 * k, 7] = -u * x, -u * y
-        A[2 * k + 1, 3], A[2 * k + 1, 4], A[2 * k + 1, 5] = x, y, 1.0
-        A[2 * k + 1, 6], A[2 * k + 1, 7] = -v * x, -v * y
-        b[2 * k], b[2 * k + 1] = u, v
-    h = np.linalg.solve(A, b)
-    H = np.ones((3, 3))
-    for k in range(8):
-        H[k // 3, k % 3] = h[k]
+def square_homography(side: float, dst: np.ndarray) -> np.ndarray:
+    """The 3x3 homography (h33 = 1) mapping the square (0, 0), (side, 0), (side, side),
+    (0, side) to the quad ``dst`` (4, 2), in closed form (Heckbert's square-to-quad mapping:
+    no linear solve, which cost more than the rest of a marker's geometry)."""
+    x0, y0 = dst[0, 0], dst[0, 1]
+    x1, y1 = dst[1, 0], dst[1, 1]
+    x2, y2 = dst[2, 0], dst[2, 1]
+    x3, y3 = dst[3, 0], dst[3, 1]
+    dx1, dx2, dx3 = x1 - x2, x3 - x2, x0 - x1 + x2 - x3
+    dy1, dy2, dy3 = y1 - y2, y3 - y2, y0 - y1 + y2 - y3
+    den = dx1 * dy2 - dx2 * dy1
+    if den == 0.0:
+        den = 1e-12
+    g = (dx3 * dy2 - dx2 * dy3) / den
+    h = (dx1 * dy3 - dx3 * dy1) / den
+    H = np.empty((3, 3))
+    H[0, 0], H[0, 1], H[0, 2] = (x1 - x0 + g * x1) / side, (x3 - x0 + h * x3) / side, x0
+    H[1, 0], H[1, 1], H[1, 2] = (y1 - y0 + g * y1) / side, (y3 - y0 + h * y3) / side, y0
+    H[2, 0], H[2, 1], H[2, 2] = g / side, h / side, 1.0
     return H
 
 
@@ -322,7 +359,7 @@ def _refine_strips(
             side[i] = math.hypot(c[j, 0] - c[i, 0], c[j, 1] - c[i, 1])
         if min(side[0], side[1], side[2], side[3]) < min_side:
             continue
-        H = _homography(P, c)
+        H = square_homography(n_cells, c)
         # A border foreshortened to a few pixels holds no clean strip: left to the caller.
         thin = False
         for i in range(4):
@@ -361,9 +398,16 @@ def _refine_strips(
                     u0 = OUTSIDE_CELLS * cell_px  # profile from +u0 (outside) to -u1 (inside)
                     span = (OUTSIDE_CELLS + INSIDE_CELLS) * cell_px
                     step = span / (STRIP_STEPS - 1)
+                    u_end = u0 - (STRIP_STEPS - 1) * step
+                    inside = _segment_inside(
+                        gray, bx + u0 * nx, by + u0 * ny, bx + u_end * nx, by + u_end * ny
+                    )
                     for s in range(STRIP_STEPS):
                         u = u0 - s * step
-                        profile[s] = _bilinear(gray, bx + u * nx, by + u * ny)
+                        if inside:
+                            profile[s] = _bilinear_inside(gray, bx + u * nx, by + u * ny)
+                        else:
+                            profile[s] = _bilinear(gray, bx + u * nx, by + u * ny)
                     bright_out = 0.5 * (profile[0] + profile[1])
                     dark = profile[0]
                     for s in range(STRIP_STEPS):
@@ -377,7 +421,7 @@ def _refine_strips(
                     if s1 == STRIP_STEPS:
                         continue
                     u_out = _crossing(
-                        gray, bx, by, nx, ny, u0 - (s1 - 1) * step, u0 - s1 * step, level
+                        gray, bx, by, nx, ny, u0 - (s1 - 1) * step, u0 - s1 * step, level, inside
                     )
                     n = count[i]
                     pts[i, n, 0] = bx + u_out * nx
@@ -394,7 +438,7 @@ def _refine_strips(
                     if s2 <= s1:
                         continue
                     u_in = _crossing(
-                        gray, bx, by, nx, ny, u0 - s2 * step, u0 - (s2 - 1) * step, level
+                        gray, bx, by, nx, ny, u0 - s2 * step, u0 - (s2 - 1) * step, level, inside
                     )
                     # Strip centre minus half a cell: the outer edge, whatever the tone curve.
                     u_edge = 0.5 * (u_out + u_in) + 0.5 * cell_px
