@@ -155,9 +155,10 @@ cmd_build() {
       -DPython3_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=OFF \
       -DCMAKE_BUILD_TYPE=Release >"$ROOT/build.log" 2>&1 || { tail -40 "$ROOT/build.log" >&2; exit 1; }
   )
-  # Compile the tracker's numba kernels into their on-disk cache now, not at a node's first frame.
-  log "compiling the tracker's kernels"
-  "$VENV/bin/python" -c 'import teleimpedance.tracking.tracker' || exit 1
+  # Compile the tracker's and the camera rasteriser's numba kernels into their on-disk cache now,
+  # not at a node's first frame.
+  log "compiling the tracker's and the rasteriser's kernels"
+  "$VENV/bin/python" -c 'import teleimpedance.tracking.tracker, teleimpedance.sim.raster' || exit 1
   touch "$stamp"
 }
 

@@ -67,7 +67,7 @@ def test_d435_like_default_intrinsics():
     assert np.allclose(np.reshape(info.K, (3, 3)), intr.K) and info.D == (0.0,) * 5
 
 
-@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+@pytest.mark.parametrize("renderer", ["raster", "tiny", "egl"])
 def test_points_project_with_camera_info_where_they_are_rendered(client, renderer):
     """Known 3D points land, in the rendered image, where CameraInfo's K puts them (< 0.25 px)."""
     if renderer == "egl":
@@ -85,14 +85,14 @@ def test_points_project_with_camera_info_where_they_are_rendered(client, rendere
     targets = [[0.0, 0.0, 0.1], [0.1, -0.15, 0.25], [-0.1, 0.12, 0.0]]
     for target in targets:
         body = _sphere(client, target)
-        rgb = render_view(client, cam_p, cam_r, intr, egl=renderer == "egl", depth=False).rgb
+        rgb = render_view(client, cam_p, cam_r, intr, renderer=renderer, depth=False).rgb
         pybullet.removeBody(body, physicsClientId=client)
         p_cam = cam_r.inv().apply(np.asarray(target) - cam_p)
         expected = intr.project(p_cam)[0]
         assert np.linalg.norm(_red_centroid(rgb) - expected) < 0.25, (target, expected)
 
 
-@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+@pytest.mark.parametrize("renderer", ["raster", "tiny", "egl"])
 def test_depth_is_metric_along_the_optical_axis(client, renderer):
     """A wall 0.8 m in front of the camera reads 0.8 m everywhere on it; empty pixels are NaN."""
     if renderer == "egl":
@@ -107,7 +107,7 @@ def test_depth_is_metric_along_the_optical_axis(client, renderer):
     # Box face (x = 0.79 - 0.01 ... ) : its front face is at x = 0.8 from the camera at the origin.
     pybullet.createMultiBody(0, -1, vis, [0.81, 0.0, 0.0], physicsClientId=client)
     cam_p, cam_r = look_at_pose([0, 0, 0], [1, 0, 0], [0, 0, 1])
-    depth = render_view(client, cam_p, cam_r, intr, egl=renderer == "egl").depth
+    depth = render_view(client, cam_p, cam_r, intr, renderer=renderer).depth
     assert depth is not None and depth.dtype == np.float32 and depth.shape == (48, 64)
     assert depth[24, 32] == pytest.approx(0.8, abs=1e-3)
     # Off the axis (the box spans +-0.2 m at 0.8 m: +-14 deg), still Z, not the ray length.

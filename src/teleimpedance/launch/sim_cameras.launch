@@ -6,7 +6,7 @@
        doc="YAML with the sim_cameras parameters (renderer, resolution, rate, camera mounts)"/>
   <arg name="scene_config" default="sim_robot"
        doc="sim_robot YAML whose 'scene' section the mirror loads; sim_robot: the running sim_robot's scene parameter (else the package's config/sim_robot.yaml)"/>
-  <arg name="renderer" default="config" doc="override: tiny (TinyRenderer) or egl (EGL plugin); config: from the config file"/>
+  <arg name="renderer" default="config" doc="override: raster (numba rasteriser), tiny (TinyRenderer) or egl (EGL plugin); config: from the config file"/>
   <arg name="width" default="config" doc="override: image width of both cameras [px]; config: from the config file"/>
   <arg name="height" default="config" doc="override: image height of both cameras [px]; config: from the config file"/>
   <arg name="rate_hz" default="config" doc="override: frame rate of both cameras [Hz of sim time]; config: from the config file"/>

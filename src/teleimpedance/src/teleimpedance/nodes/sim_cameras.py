@@ -48,7 +48,8 @@ class SimCamerasNode:
         /tf_static: ``<parent_frame>`` -> ``<frame_id>`` of every camera.
 
     Parameters:
-        ~renderer (str, default "tiny"): "tiny" (TinyRenderer) or "egl" (pybullet EGL plugin).
+        ~renderer (str, default "raster"): "raster" (numba rasteriser with TinyRenderer's
+        shading), "tiny" (TinyRenderer) or "egl" (pybullet EGL plugin).
         ~simplified_robot (bool, default true): the Panda's collision meshes as visuals.
         ~publish_depth (bool, default true): render and publish depth.
         ~width, ~height (int, px, default 320 x 240): image size of every camera.

@@ -35,6 +35,11 @@ from teleimpedance.tracking.geometry import look_at
 _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 
+#: The renderers ``sim_cameras`` can use: this package's numba rasteriser, pybullet's TinyRenderer,
+#: pybullet's EGL plugin.
+RENDERERS = ("raster", "tiny", "egl")
+
+
 class CameraConfigError(ParamError):
     """A camera configuration value is missing or invalid (the message names the key)."""
 
@@ -275,7 +280,8 @@ class CamerasConfig:
 
     Attributes:
         cameras: The cameras, rendered in turn.
-        renderer: ``"tiny"`` (pybullet's CPU TinyRenderer) or ``"egl"`` (EGL plugin, Mesa here).
+        renderer: ``"raster"`` (this package's numba rasteriser, TinyRenderer's look),
+            ``"tiny"`` (pybullet's CPU TinyRenderer) or ``"egl"`` (EGL plugin, Mesa here).
         simplified_robot: Render the Panda with its collision meshes as visuals (3.4k triangles
             instead of ~100k).
         publish_depth: Render and publish the depth images.
@@ -284,7 +290,7 @@ class CamerasConfig:
     """
 
     cameras: tuple[CameraSpec, ...]
-    renderer: str = "tiny"
+    renderer: str = "raster"
     simplified_robot: bool = True
     publish_depth: bool = True
     reuse_tolerance: float = 1e-5
@@ -300,9 +306,11 @@ class CamerasConfig:
         Raises:
             CameraConfigError: Naming the offending key.
         """
-        renderer = str(params.get("renderer", "tiny"))
-        if renderer not in ("tiny", "egl"):
-            raise CameraConfigError(f"{prefix}renderer must be 'tiny' or 'egl', got {renderer!r}")
+        renderer = str(params.get("renderer", "raster"))
+        if renderer not in RENDERERS:
+            raise CameraConfigError(
+                f"{prefix}renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}"
+            )
         default_width = _read.integer(params, "width", prefix, 320, minimum=8, maximum=4096)
         default_height = _read.integer(params, "height", prefix, 240, minimum=8, maximum=4096)
         default_rate = _read.number(params, "rate_hz", prefix, 30.0)

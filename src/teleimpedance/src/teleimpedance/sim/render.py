@@ -5,10 +5,13 @@ scene into a separate pybullet DIRECT client, sets the joint positions and objec
 (what ``joint_states`` and ``sim/objects`` carry) and renders RGB and metric depth images for the
 cameras of :mod:`teleimpedance.sim.cameras`.
 
-Renderers: ``"tiny"`` is pybullet's CPU TinyRenderer; ``"egl"`` loads pybullet's EGL plugin (here on
-Mesa llvmpipe, i.e. also on the CPU). ``simplified_robot`` swaps the Panda's ~100k-triangle visual
-meshes for its collision meshes (3.4k triangles), which is what makes 30 Hz per camera possible on
-a CPU (figures in the README, ``bench/sim_cameras_render.py``).
+Renderers: ``"raster"`` (the default) is this package's numba rasteriser
+(:mod:`teleimpedance.sim.raster`), which reads the client's visual shapes once and draws them with
+TinyRenderer's shading at a fraction of its cost; ``"tiny"`` is pybullet's CPU TinyRenderer;
+``"egl"`` loads pybullet's EGL plugin (here on Mesa llvmpipe, i.e. also on the CPU).
+``simplified_robot`` swaps the Panda's ~100k-triangle visual meshes for its collision meshes (3.4k
+triangles), which is what makes 30 Hz per camera possible on a CPU (figures in
+``docs/sim_cameras.md``, ``bench/sim_cameras_render.py``).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import pybullet
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.sim import scene
-from teleimpedance.sim.cameras import CameraIntrinsics, CameraSpec, view_matrix_gl
+from teleimpedance.sim.cameras import RENDERERS, CameraIntrinsics, CameraSpec, view_matrix_gl
+from teleimpedance.sim.raster import RasterError, RasterScene
 
 ROBOT_BASE_FRAME = "panda_link0"
 
@@ -84,8 +88,9 @@ def render_view(
     rotation: Rotation,
     intrinsics: CameraIntrinsics,
     *,
-    egl: bool = False,
+    renderer: str = "tiny",
     depth: bool = True,
+    raster_scene: RasterScene | None = None,
 ) -> RenderedImage:
     """Render one image from an optical frame's pose in the client's world frame.
 
@@ -94,12 +99,28 @@ def render_view(
         position: Optical frame origin (m) in the world frame.
         rotation: Optical frame orientation in the world frame (z forward, x right, y down).
         intrinsics: Intrinsics and clipping planes (the projection is built from ``K``).
-        egl: Use the hardware OpenGL path (the EGL plugin must be loaded in this client).
-        depth: Also convert the depth buffer to metric depth.
+        renderer: ``"raster"``, ``"tiny"`` or ``"egl"`` (the EGL plugin must be loaded in this
+            client).
+        depth: Also produce the metric depth image.
+        raster_scene: For ``"raster"``: the client's geometry, read once (None: read every body
+            of the client now, which parses its meshes again).
 
     Returns:
         The colour image and, if asked, the metric depth image.
+
+    Raises:
+        RendererError: On an unknown renderer, or geometry the rasteriser cannot draw.
     """
+    if renderer == "raster":
+        try:
+            scene_geometry = raster_scene if raster_scene is not None else RasterScene(client)
+        except RasterError as exc:
+            raise RendererError(str(exc)) from exc
+        rgb, metric = scene_geometry.render(position, rotation, intrinsics, depth=depth)
+        return RenderedImage(rgb, metric)
+    if renderer not in RENDERERS:
+        raise RendererError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
+    egl = renderer == "egl"
     _, _, rgba, zbuf, _ = pybullet.getCameraImage(
         intrinsics.width,
         intrinsics.height,
@@ -125,29 +146,39 @@ class SceneMirror:
     """A render-only copy of the peg-in-hole scene in its own pybullet DIRECT client.
 
     Args:
-        renderer: ``"tiny"`` or ``"egl"``.
+        renderer: ``"raster"`` (the numba rasteriser), ``"tiny"`` or ``"egl"``.
         simplified_robot: Replace the Panda's visual meshes by its collision meshes.
         scene_config: The ``scene`` section of ``config/sim_robot.yaml`` (None: the builder's
             defaults).
 
     Raises:
-        RendererError: When ``renderer == "egl"`` and the plugin does not load.
+        RendererError: On an unknown renderer, when ``renderer == "egl"`` and the plugin does not
+            load, or when the rasteriser cannot draw the scene's geometry.
     """
 
     def __init__(
         self,
-        renderer: str = "tiny",
+        renderer: str = "raster",
         simplified_robot: bool = True,
         scene_config: Mapping[str, Any] | None = None,
     ) -> None:
-        if renderer not in ("tiny", "egl"):
-            raise RendererError(f"renderer must be 'tiny' or 'egl', got {renderer!r}")
+        if renderer not in RENDERERS:
+            raise RendererError(
+                f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}"
+            )
         self.client = pybullet.connect(pybullet.DIRECT)
-        self.egl = renderer == "egl"
+        self.renderer = renderer
+        self.raster_scene: RasterScene | None = None
         try:
-            if self.egl:
+            if renderer == "egl":
                 load_egl_plugin(self.client)
             self._build(scene_config, simplified_robot)
+            if renderer == "raster":
+                # After the colour changes of _build: the rasteriser reads colours once.
+                self.raster_scene = RasterScene(self.client)
+        except RasterError as exc:
+            self.close()
+            raise RendererError(str(exc)) from exc
         except Exception:
             self.close()
             raise
@@ -274,7 +305,15 @@ class SceneMirror:
         ):
             return cached[1]
         pos, rot = self.camera_pose_world(spec)
-        image = render_view(self.client, pos, rot, spec.intrinsics, egl=self.egl, depth=depth)
+        image = render_view(
+            self.client,
+            pos,
+            rot,
+            spec.intrinsics,
+            renderer=self.renderer,
+            depth=depth,
+            raster_scene=self.raster_scene,
+        )
         self._cache[spec.name] = (state, image)
         return image
 
