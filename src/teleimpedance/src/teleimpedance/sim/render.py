@@ -163,9 +163,7 @@ class SceneMirror:
         scene_config: Mapping[str, Any] | None = None,
     ) -> None:
         if renderer not in RENDERERS:
-            raise RendererError(
-                f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}"
-            )
+            raise RendererError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
         self.client = pybullet.connect(pybullet.DIRECT)
         self.renderer = renderer
         self.raster_scene: RasterScene | None = None
