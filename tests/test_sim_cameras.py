@@ -116,9 +116,9 @@ def test_depth_is_metric_along_the_optical_axis(client, renderer):
     assert np.isnan(depth[24, 0]) and np.isnan(depth[0, 32])  # beyond the box: nothing
 
 
-@pytest.fixture(scope="module")
-def mirror():
-    m = SceneMirror("tiny", simplified_robot=True)
+@pytest.fixture(scope="module", params=["raster", "tiny"])
+def mirror(request):
+    m = SceneMirror(request.param, simplified_robot=True)
     yield m
     m.close()
 

@@ -223,12 +223,19 @@ class RasterScene:
     Args:
         client: pybullet client id.
         bodies: Body ids to draw (None: every body in the client at construction).
+        light_direction: World direction towards the light (normalised here; default
+            TinyRenderer's).
 
     Raises:
         RasterError: When a visual shape cannot be drawn.
     """
 
-    def __init__(self, client: int, bodies: Sequence[int] | None = None) -> None:
+    def __init__(
+        self,
+        client: int,
+        bodies: Sequence[int] | None = None,
+        light_direction: Sequence[float] = LIGHT_DIRECTION,
+    ) -> None:
         self.client = client
         if bodies is None:
             bodies = [
@@ -286,7 +293,10 @@ class RasterScene:
             body: pybullet.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
             for body, _ in self._bases
         }
-        self._light = np.array(LIGHT_DIRECTION)
+        light = np.asarray(light_direction, dtype=np.float64)
+        if light.shape != (3,) or not np.linalg.norm(light) > 0.0:
+            raise RasterError(f"light_direction must be a non-zero 3-vector, got {light_direction}")
+        self._light = light / np.linalg.norm(light)
         self._shading = np.array([AMBIENT, DIFFUSE, SPECULAR, SPECULAR_EXPONENT])
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
