@@ -3,9 +3,12 @@
 The scene mirror (``teleimpedance.sim.render.SceneMirror``) with the sim core's scene, the Panda in
 its ready posture; each camera of ``config/sim_cameras.yaml`` rendered ``--frames`` times. Printed:
 wall and CPU milliseconds per frame (CPU = all threads of this process, llvmpipe's included), and the
-ratio to TinyRenderer with the simplified robot at the same resolution (the baseline, same run).
+ratio to TinyRenderer with the simplified robot at the same resolution (the baseline, measured in
+the same run: on a shared machine the ratios matter, not the absolute figures). Renderers:
+``raster`` (the numba rasteriser; simplified robot only), ``tiny``, ``egl``; ``--renderers`` picks
+some.
 
-Run:  ./catkin_ws.sh run python bench/sim_cameras_render.py [--frames 15]
+Run:  ./catkin_ws.sh run python bench/sim_cameras_render.py [--frames 15] [--renderers tiny raster]
 """
 
 from __future__ import annotations
@@ -31,6 +34,13 @@ def main() -> None:
     ap.add_argument(
         "--physics-cores", type=float, default=0.3, help="cores the paced physics uses (measured)"
     )
+    ap.add_argument(
+        "--renderers",
+        nargs="+",
+        default=["tiny", "raster", "egl"],
+        choices=["tiny", "raster", "egl"],
+        help="renderers to measure (tiny, the baseline, is always measured first)",
+    )
     args = ap.parse_args()
     cfg = CamerasConfig.from_dict(yaml.safe_load(CONFIG.read_text()))
     print(f"cores: {os.cpu_count()}, load average at start: {os.getloadavg()}")
@@ -39,8 +49,11 @@ def main() -> None:
     )
     base: dict[tuple, float] = {}
     cpu_of: dict[tuple, float] = {}
-    for backend in ("tiny", "egl"):
-        for simplified in (True, False):
+    backends = ["tiny", *[r for r in args.renderers if r != "tiny"]]
+    for backend in backends:
+        for simplified in (True, False) if backend != "raster" else (True,):
+            if backend == "tiny" and not simplified and "tiny" not in args.renderers:
+                continue  # the baseline alone
             try:
                 mirror = SceneMirror(backend, simplified_robot=simplified)
             except RendererError as exc:
@@ -60,7 +73,7 @@ def main() -> None:
                         mirror.render(spec)
                     t, c = time.perf_counter(), time.process_time()
                     for _ in range(args.frames):
-                        mirror.render(spec)
+                        mirror.render(spec)  # reuse_tolerance 0: every frame is drawn
                     wall = (time.perf_counter() - t) / args.frames * 1e3
                     cpu = (time.process_time() - c) / args.frames * 1e3
                     key = (w, h, cam.name)

@@ -21,7 +21,12 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from teleimpedance.sim import scene
-from teleimpedance.sim.cameras import CameraIntrinsics, CamerasConfig, look_at_pose
+from teleimpedance.sim.cameras import (
+    CameraConfigError,
+    CameraIntrinsics,
+    CamerasConfig,
+    look_at_pose,
+)
 from teleimpedance.sim.raster import LIGHT_DIRECTION, RasterScene, load_obj
 from teleimpedance.sim.render import RendererError, SceneMirror, render_view
 
@@ -200,3 +205,13 @@ def test_unsupported_geometry_is_a_renderer_error(client):
         render_view(client, cam_p, cam_r, intr, renderer="raster")
     with pytest.raises(RendererError, match="renderer"):
         render_view(client, cam_p, cam_r, intr, renderer="gpu")
+
+
+def test_textured_meshes_are_refused():
+    """The Panda's full visual meshes carry a texture: the rasteriser refuses them by name."""
+    with pytest.raises(RendererError, match="textured"):
+        SceneMirror("raster", simplified_robot=False)
+    params = {**yaml.safe_load(CONFIG.read_text()), "simplified_robot": False}
+    with pytest.raises(CameraConfigError, match="/sim_cameras/simplified_robot"):
+        CamerasConfig.from_dict(params, prefix="/sim_cameras/")
+    assert CamerasConfig.from_dict({**params, "renderer": "tiny"}).renderer == "tiny"

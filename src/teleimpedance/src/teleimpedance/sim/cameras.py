@@ -331,11 +331,17 @@ class CamerasConfig:
         reuse = _read.number(params, "reuse_tolerance", prefix, 1e-5)
         if not 0.0 <= reuse <= 1e-2:
             raise CameraConfigError(f"{prefix}reuse_tolerance must be in [0, 0.01], got {reuse}")
+        simplified = _read.boolean(params, "simplified_robot", prefix, True)
+        if renderer == "raster" and not simplified:
+            raise CameraConfigError(
+                f"{prefix}simplified_robot must be true with renderer 'raster' (the Panda's full "
+                "visual meshes are textured, which the rasteriser does not draw); use 'tiny'"
+            )
         return cls(
             reuse_tolerance=reuse,
             cameras=tuple(specs),
             renderer=renderer,
-            simplified_robot=_read.boolean(params, "simplified_robot", prefix, True),
+            simplified_robot=simplified,
             publish_depth=_read.boolean(params, "publish_depth", prefix, True),
         )
 

@@ -110,6 +110,30 @@ def load_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return tri, out_n
 
 
+def obj_texture(path: str | Path) -> Path | None:
+    """The first diffuse texture (``map_Kd``) of an OBJ file's material libraries that exists on
+    disk (pybullet's loader skips a missing one), or None."""
+    obj = Path(path)
+    try:
+        lines = obj.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        if not line.startswith("mtllib"):
+            continue
+        mtl = obj.parent / line.split(maxsplit=1)[1].strip()
+        try:
+            material = mtl.read_text(encoding="utf-8", errors="replace").splitlines()
+        except OSError:
+            continue
+        for entry in material:
+            if entry.strip().startswith("map_Kd"):
+                texture = mtl.parent / entry.split()[-1]
+                if texture.is_file():
+                    return texture
+    return None
+
+
 def _obj_index(field: str, count: int) -> int:
     i = int(field)
     return i - 1 if i > 0 else count + i  # OBJ counts from 1; negative = from the end
@@ -207,6 +231,12 @@ def shape_mesh(
     if geometry == pybullet.GEOM_MESH:
         if Path(mesh_file).suffix.lower() != ".obj":
             raise RasterError(f"mesh {mesh_file}: only Wavefront .obj meshes are supported")
+        texture = obj_texture(mesh_file)
+        if texture is not None:
+            raise RasterError(
+                f"mesh {mesh_file} is textured ({texture.name}): the rasteriser draws rgba "
+                "colours only (the simplified robot has no textures; else use TinyRenderer)"
+            )
         tri, nrm = load_obj(mesh_file)
         scale = np.asarray(dimensions[:3], dtype=np.float64)
         # Normals of a non-uniformly scaled mesh follow the inverse scale.
