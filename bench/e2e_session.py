@@ -58,6 +58,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="wall seconds to sample")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--camera-renderer",
+        default="config",
+        choices=["config", "raster", "tiny", "egl"],
+        help="the simulated cameras' renderer (config: config/sim_cameras.yaml's)",
+    )
     args = parser.parse_args()
     log_dir = ROOT / "build" / "e2e_session"
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -66,6 +72,7 @@ def main() -> int:
             "record:=true",
             "gui:=true",
             f"seed:={args.seed}",
+            f"camera_renderer:={args.camera_renderer}",
             f"output_dir:={log_dir / 'bags'}",
         ],
         log_dir / "roslaunch.log",
@@ -99,7 +106,7 @@ def main() -> int:
         print(
             f"machine: {os.cpu_count()} cores, load average {load0:.1f} -> {os.getloadavg()[0]:.1f}"
         )
-        print(f"operator phase at the end: {phase['v']}")
+        print(f"operator phase at the end: {phase['v']}; cameras' renderer: {args.camera_renderer}")
         ours = 0.0
         for name in sorted(cpu1, key=lambda n: cpu0[n] - cpu1[n]):
             share = 100 * (cpu1[name] - cpu0[name]) / wall

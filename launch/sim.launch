@@ -14,6 +14,7 @@
   <arg name="seed" default="-1" doc="seed of the peg/hole start poses and of the scripted operator's variations; -1 = nominal"/>
   <arg name="real_time" default="true" doc="pace the simulation to the wall clock"/>
   <arg name="cameras" default="true" doc="render the simulated static and wrist cameras"/>
+  <arg name="camera_renderer" default="config" doc="the simulated cameras' renderer: raster (numba rasteriser), tiny (TinyRenderer) or egl (EGL plugin); config: from config/sim_cameras.yaml"/>
   <arg name="output_dir" default="$(dirname)/../demos" doc="directory for the demonstration bags (default: demos/ of the workspace)"/>
   <arg name="m5_port" default="11411" doc="TCP port of the m5_bridge (the virtual or real device connects to it)"/>
   <arg name="m5_bind" default="$(eval '127.0.0.1' if arg('interface') == 'virtual' else '0.0.0.0')" doc="listen address of the m5_bridge (default: 127.0.0.1, this machine only, for the virtual device; 0.0.0.0, all interfaces, for interface:=device)"/>
@@ -45,6 +46,7 @@
     <arg name="real_time" value="$(arg real_time)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="cameras" value="$(arg cameras)"/>
+    <arg name="camera_renderer" value="$(arg camera_renderer)"/>
     <arg name="use_sim_time" value="true"/>
     <arg name="teleop_overlay" value="$(arg teleop_overlay)"/>
     <arg name="machine" value="robot"/>

@@ -5,6 +5,7 @@
        doc="true: pace the simulation to the wall clock (a human in the loop); false: as fast as possible"/>
   <arg name="seed" default="-1" doc="start-pose randomisation seed; -1 = the nominal poses of the config"/>
   <arg name="cameras" default="true" doc="also start the simulated static and wrist cameras"/>
+  <arg name="camera_renderer" default="config" doc="the cameras' renderer: raster (numba rasteriser), tiny (TinyRenderer) or egl (EGL plugin); config: from config/sim_cameras.yaml"/>
   <arg name="config" default="$(find teleimpedance)/config/sim_robot.yaml"
        doc="YAML with the sim_robot parameters (scene, controller, gripper, safety)"/>
   <arg name="use_sim_time" default="true" doc="set /use_sim_time (sim_robot publishes /clock)"/>
@@ -32,5 +33,7 @@
     <param name="publish_frequency" value="50.0"/>
   </node>
 
-  <include if="$(arg cameras)" file="$(find teleimpedance)/launch/sim_cameras.launch"/>
+  <include if="$(arg cameras)" file="$(find teleimpedance)/launch/sim_cameras.launch">
+    <arg name="renderer" value="$(arg camera_renderer)"/>
+  </include>
 </launch>

@@ -19,8 +19,8 @@ triangles with a z-buffer at the camera's intrinsics ``K``:
   truncated to an integer, with ``n`` the interpolated, normalised vertex normal in the world,
   ``l`` the unit light direction ``(-50, 30, 100)`` (z up), ``r`` the light's reflection about
   ``n`` and ``r_z`` its *world* z component (TinyRenderer's specular term does not depend on the
-  viewer); faces pointing away from the camera are culled; no shadows. Textures are not read:
-  a textured shape shows its rgba colour (the scene's shapes have none).
+  viewer); faces pointing away from the camera are culled; no shadows. Textures are not drawn:
+  a textured OBJ mesh is refused (the scene with the simplified robot has none).
 
 Every covered pixel is shaded once, after the depth test (deferred), so the cost follows the
 image size and the triangle count, not the overdraw.
@@ -36,6 +36,8 @@ import numba as nb
 import numpy as np
 import pybullet
 from scipy.spatial.transform import Rotation
+
+from teleimpedance.sim.cameras import CameraIntrinsics
 
 #: TinyRenderer's light in pybullet (z-up world), coefficients and the specular exponent it uses
 #: for a material without a specular map.
@@ -250,6 +252,10 @@ def shape_mesh(
 class RasterScene:
     """The visual geometry of bodies of a pybullet client, read once, drawn at their current poses.
 
+    Shapes and colours are read at construction (a later ``changeVisualShape`` is not seen); the
+    link and base poses at every :meth:`render`. One scene renders from one thread at a time
+    (its depth buffer is kept between frames).
+
     Args:
         client: pybullet client id.
         bodies: Body ids to draw (None: every body in the client at construction).
@@ -368,7 +374,7 @@ class RasterScene:
         self,
         position: np.ndarray,
         rotation: Rotation,
-        intrinsics: object,
+        intrinsics: CameraIntrinsics,
         depth: bool = True,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Draw the scene at its current poses from an optical frame's world pose.
@@ -376,7 +382,7 @@ class RasterScene:
         Args:
             position: Optical frame origin (m) in the world.
             rotation: Optical frame orientation in the world (z forward, x right, y down).
-            intrinsics: A :class:`teleimpedance.sim.cameras.CameraIntrinsics`.
+            intrinsics: Intrinsics ``K`` (px), image size and clipping planes (m).
             depth: Also return the metric depth image.
 
         Returns:
@@ -388,8 +394,8 @@ class RasterScene:
         cam = np.empty((len(part_p), 3, 4))
         cam[:, :, :3] = r_cw @ part_r
         cam[:, :, 3] = (part_p - np.asarray(position, dtype=float)) @ r_cw.T
-        k = intrinsics  # duck-typed: fx, fy, cx, cy, near, far, width, height
-        camera = np.array([k.fx, k.fy, k.cx, k.cy, k.near, k.far])  # type: ignore[attr-defined]
+        k = intrinsics
+        camera = np.array([k.fx, k.fy, k.cx, k.cy, k.near, k.far])
         rgb, metric = rasterize(
             self._verts,
             self._normals,
@@ -401,7 +407,7 @@ class RasterScene:
             camera,
             self._light,
             self._shading,
-            *self._scratch(int(k.height), int(k.width)),  # type: ignore[attr-defined]
+            *self._scratch(k.height, k.width),
         )
         return rgb, (metric if depth else None)
 
