@@ -9,7 +9,7 @@ transport (images serialised over TCP to this process) that ``bench/sim_cameras_
 out.
 
 Run:  ./catkin_ws.sh run python bench/sim_cameras_ros.py [--duration 10]
-      [--resolutions 160x120 320x240 640x480] [--split]
+      [--resolutions 160x120 320x240 640x480] [--split] [--renderers raster tiny]
 """
 
 from __future__ import annotations
@@ -107,6 +107,13 @@ def main() -> None:
     ap.add_argument("--warmup", type=float, default=4.0, help="wall seconds before measuring")
     ap.add_argument("--resolutions", nargs="+", default=["160x120", "320x240", "640x480"])
     ap.add_argument("--split", action="store_true", help="one renderer process per camera")
+    ap.add_argument(
+        "--renderers",
+        nargs="+",
+        default=["config"],
+        choices=["config", "raster", "tiny", "egl"],
+        help="cameras' renderers to measure in turn (config: config/sim_cameras.yaml's)",
+    )
     args = ap.parse_args()
     core = RosCore()
     core.start()
@@ -116,32 +123,38 @@ def main() -> None:
     rospy.init_node("sim_cameras_bench", anonymous=True, disable_signals=True)
     print(f"cores: {os.cpu_count()}, load average at start: {os.getloadavg()}")
     print(
-        f"{'res':>8} {'split':>5} {'phys RTF':>8} {'static Hz':>9} {'wrist Hz':>9} "
+        f"{'renderer':>8} {'res':>8} {'split':>5} {'phys RTF':>8} {'static Hz':>9} {'wrist Hz':>9} "
         f"{'static age':>10} {'wrist age':>9} {'load':>5}"
     )
     robot = roslaunch(core, "sim_robot.launch", "real_time:=true", "cameras:=false")
     try:
         base = measure(args.duration, args.warmup)
-        print(f"{'none':>8} {'-':>5} {base['rtf']:8.3f}   (baseline: sim_robot without cameras)")
+        print(
+            f"{'-':>8} {'none':>8} {'-':>5} {base['rtf']:8.3f}   "
+            "(baseline: sim_robot without cameras)"
+        )
         for res in args.resolutions:
             w, h = res.split("x")
-            cams = roslaunch(
-                core,
-                "sim_cameras.launch",
-                f"width:={w}",
-                f"height:={h}",
-                f"split:={'true' if args.split else 'false'}",
-            )
-            try:
-                r = measure(args.duration, args.warmup)
-            finally:
-                stop(cams)
-            print(
-                f"{res:>8} {str(args.split):>5} {r['rtf']:8.3f} {r['static_camera_hz']:9.1f} "
-                f"{r['wrist_camera_hz']:9.1f} {r['static_camera_age_ms']:8.0f}ms "
-                f"{r['wrist_camera_age_ms']:7.0f}ms {os.getloadavg()[0]:5.1f}",
-                flush=True,
-            )
+            for renderer in args.renderers:
+                cams = roslaunch(
+                    core,
+                    "sim_cameras.launch",
+                    f"width:={w}",
+                    f"height:={h}",
+                    f"split:={'true' if args.split else 'false'}",
+                    f"renderer:={renderer}",
+                )
+                try:
+                    r = measure(args.duration, args.warmup)
+                finally:
+                    stop(cams)
+                print(
+                    f"{renderer:>8} {res:>8} {str(args.split):>5} {r['rtf']:8.3f} "
+                    f"{r['static_camera_hz']:9.1f} {r['wrist_camera_hz']:9.1f} "
+                    f"{r['static_camera_age_ms']:8.0f}ms {r['wrist_camera_age_ms']:7.0f}ms "
+                    f"{os.getloadavg()[0]:5.1f}",
+                    flush=True,
+                )
     finally:
         stop(robot)
         rospy.signal_shutdown("done")

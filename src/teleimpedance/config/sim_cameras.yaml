@@ -1,5 +1,5 @@
 # sim_cameras: simulated RealSense-D435-like RGB-D cameras rendered from a mirror of the sim scene.
-renderer: raster          # "raster" (numba rasteriser, TinyRenderer's look, ~10x cheaper), "tiny" (pybullet TinyRenderer, CPU) or "egl" (pybullet EGL plugin; Mesa llvmpipe here)
+renderer: raster          # "raster" (numba rasteriser, TinyRenderer's look, ~25x cheaper), "tiny" (pybullet TinyRenderer, CPU) or "egl" (pybullet EGL plugin; Mesa llvmpipe here)
 simplified_robot: true    # render the Panda with its collision meshes (3.4k triangles) instead of ~100k-triangle visuals
 publish_depth: true       # also render and publish robot/<camera>/depth (32FC1, metres)
 width: 320                # default image width (px) of every camera
