@@ -5,6 +5,7 @@ the cameras and the tracker achieved, sampled while the expert plays the demonst
 on its own and with a one-core busy loop beside it.
 
     ./catkin_ws.sh run python bench/e2e_session.py [--seconds 40] [--seed 0] [--hog both|none|only]
+        [--camera-renderer config|raster|tiny|egl]
 
 The CPU share is the node's CPU time over the wall time (100 % = one core; the machine has
 ``os.cpu_count()`` cores). The load of other processes on the machine is printed alongside, since
@@ -103,7 +104,7 @@ class RateCounter:
             return dict(self.counts)
 
 
-def run_session(seconds: float, seed: int, hog: bool, log_dir: Path) -> None:
+def run_session(seconds: float, seed: int, hog: bool, renderer: str, log_dir: Path) -> None:
     """One session: start it, wait for the expert to move, sample ``seconds`` of wall time (with
     a one-core busy loop beside it when ``hog``), print the figures, stop it."""
     launch = start_scripted_session(
@@ -111,6 +112,7 @@ def run_session(seconds: float, seed: int, hog: bool, log_dir: Path) -> None:
             "record:=true",
             "gui:=true",
             f"seed:={seed}",
+            f"camera_renderer:={renderer}",
             f"output_dir:={log_dir / 'bags'}",
         ],
         log_dir / "roslaunch.log",
@@ -150,7 +152,7 @@ def run_session(seconds: float, seed: int, hog: bool, log_dir: Path) -> None:
         print(f"\n== session {label} ({os.cpu_count()} cores, {cpu_model()})")
         print(f"sim real-time factor: {sim / wall:.2f}x over {wall:.0f} s wall")
         print(f"machine load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
-        print(f"operator phase at the end: {phase['v']}")
+        print(f"operator phase at the end: {phase['v']}; cameras' renderer: {renderer}")
         for topic in (*CAMERA_TOPICS, POSE_TOPIC):
             frames = n1[topic] - n0[topic]
             per_sim = frames / sim if sim > 0 else float("nan")
@@ -181,11 +183,17 @@ def main() -> int:
         default="both",
         help="run on its own, with a one-core busy loop beside it, or both (default)",
     )
+    parser.add_argument(
+        "--camera-renderer",
+        default="config",
+        choices=["config", "raster", "tiny", "egl"],
+        help="the simulated cameras' renderer (config: config/sim_cameras.yaml's)",
+    )
     args = parser.parse_args()
     log_dir = ROOT / "build" / "e2e_session"
     log_dir.mkdir(parents=True, exist_ok=True)
     if args.hog != "both":
-        run_session(args.seconds, args.seed, args.hog == "only", log_dir)
+        run_session(args.seconds, args.seed, args.hog == "only", args.camera_renderer, log_dir)
         return 0
     for hog in ("none", "only"):
         argv = [*sys.argv[1:], "--hog", hog]
