@@ -147,6 +147,10 @@ def test_virtual_webcam_to_tracker_publishes_the_hand_pose_at_camera_rate(start_
         during = [m for _, m in got if m.header.stamp <= stamps[-1]]
         assert sum(m.header.stamp in sent for m in during) >= 0.7 * len(during)
         assert valid and valid[-1].markers_used >= 1 and valid[-1].reason == ""
+        # The grey scene goes out as mono8, one byte per pixel.
+        frame = images[-1]
+        assert (frame.encoding, frame.width, frame.height) == ("mono8", 640, 480)
+        assert frame.step == 640 and len(frame.data) == 640 * 480
         assert abs(sum(valid[-1].weights) - 1.0) < 1e-4
         tf = buffer.lookup_transform("human_world", "interface", rospy.Time(0), rospy.Duration(2.0))
         assert abs(tf.transform.translation.x - target[0]) < 0.003

@@ -15,3 +15,4 @@ background: 110                 # grey level of the empty scene [0..255]
 shading: true                   # per-face Lambert shading
 seed: 0                         # noise seed
 hand_pose_timeout: 1.0          # hand poses older than this are not drawn [s]; <= 0 = never stale
+encoding: mono8                 # mono8 | bgr8: the scene is grey, so both carry the same image (mono8: a third of the bytes)

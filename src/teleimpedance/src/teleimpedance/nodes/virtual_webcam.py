@@ -39,7 +39,9 @@ DEFAULTS: dict[str, Any] = {
     "shading": True,
     "seed": 0,
     "hand_pose_timeout": 1.0,
+    "encoding": "mono8",
 }
+ENCODINGS = ("mono8", "bgr8")
 
 
 def config_path(name: str) -> str:
@@ -60,7 +62,7 @@ class VirtualWebcamNode:
         operator/hand_pose (geometry_msgs/PoseStamped): T_WhI, the interface frame in human_world.
 
     Published topics:
-        camera/image_raw (sensor_msgs/Image, bgr8)
+        camera/image_raw (sensor_msgs/Image, ``~encoding``)
         camera/camera_info (sensor_msgs/CameraInfo): the ideal pinhole used (zero distortion).
 
     Parameters:
@@ -74,6 +76,8 @@ class VirtualWebcamNode:
             ~background (int, grey level, 110), ~shading (bool, true): image effects.
         ~seed (int, 0): noise seed.
         ~hand_pose_timeout (float, s, 1.0): older hand poses are not drawn; <= 0: never stale.
+        ~encoding (str, mono8): ``mono8`` or ``bgr8``. The rendered scene is grey, so both carry
+            the same image; mono8 is a third of the bytes to copy, send and convert at 30 Hz.
     """
 
     def __init__(self) -> None:
@@ -81,6 +85,9 @@ class VirtualWebcamNode:
         p = params_from_defaults(DEFAULTS, params, ns)
         if p["rate"] <= 0:
             raise ParamError(f"{ns}rate must be > 0, got {p['rate']}")
+        if p["encoding"] not in ENCODINGS:
+            raise ParamError(f"{ns}encoding must be one of {list(ENCODINGS)}, got {p['encoding']!r}")
+        self.grey = p["encoding"] == "mono8"
         if p["calibration_file"]:
             model = CameraModel.from_ros_yaml(p["calibration_file"])
             self.model = CameraModel(model.width, model.height, model.K, np.zeros(5))
@@ -146,7 +153,7 @@ class VirtualWebcamNode:
                 if pose_stamp != self.rendered_stamp:
                     stamp = pose_stamp
                     self.rendered_stamp = pose_stamp
-        image = self.renderer.render_bgr(T_CI)
+        image = self.renderer.render(T_CI) if self.grey else self.renderer.render_bgr(T_CI)
         self.info.header.stamp = stamp
         self.pub_image.publish(image_to_msg(image, stamp, self.frame_id))
         self.pub_info.publish(self.info)
