@@ -141,6 +141,12 @@ def _unit(q: Sequence[float]) -> Quaternion:
 class CartesianImpedanceController:
     """Stateful impedance law: filters, task inertia cache, torque-rate memory.
 
+    The 1 kHz part works on lists of floats and leaves numpy to the products with the Jacobian,
+    the damping matrix and the null-space projector (BLAS: keeping them on the same arrays keeps
+    their rounding) and to the task inertia: the same operations in the same order as with
+    numpy arrays throughout, so the same bits, at a third of the cost on 6- and 7-vectors
+    (``tests/test_sim_step_equality.py``).
+
     Args:
         cfg: gains and limits.
         dt: control period [s].
@@ -151,28 +157,72 @@ class CartesianImpedanceController:
         self.cfg = cfg
         self.dt = float(dt)
         self.q_ref = np.asarray(q_ref, dtype=float)
+        self._q_ref = self.q_ref.tolist()
         self.alpha_pose = self._alpha(cfg.target_filter_time_constant)
         self.alpha_gain = self._alpha(cfg.stiffness_filter_time_constant)
-        self.position_d = np.zeros(3)
+        self._position_d = [0.0, 0.0, 0.0]
         # Filtered target orientation, stored as exp(ef) * target: for a fixed target the filter
         # is ef *= (1 - alpha) (a geodesic first-order filter, i.e. slerp), so ef is re-expressed
         # only when a new target arrives.
         self._target_q: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
         self._ef = (0.0, 0.0, 0.0)
-        self.stiffness = cfg.default_stiffness.copy()
-        self.damping = cfg.default_damping.copy()
-        self.tau_prev: np.ndarray | None = None
+        self._stiffness = cfg.default_stiffness.tolist()
+        self._damping = cfg.default_damping.tolist()
+        self._tau_prev: list[float] | None = None
         self._max_step = cfg.max_torque_rate * self.dt
+        self._limits = cfg.torque_limits.tolist()
         self._eye7 = np.eye(7)
         self._gains_settled = False
-        self._k_target: np.ndarray | None = None
-        self._d_target: np.ndarray | None = None
+        self._p_target: Any = None  # the last target position object and its floats
+        self._p_floats = (0.0, 0.0, 0.0)
+        self._k_target: Any = None
+        self._d_target: Any = None
         self._lambda_sqrt = np.eye(6)
         self._ns_proj = np.eye(7)
         self._damping_matrix: np.ndarray | None = None
         self.steps = 0  # control steps since reset (the caller refreshes M every N)
-        self.last_unclamped = np.zeros(7)
-        self.saturated = np.zeros(7, dtype=bool)
+        self._unclamped = [0.0] * 7
+        self._saturated = [False] * 7
+        self.any_saturated = False  # a joint at its torque limit in the last step
+
+    # The state as arrays (copies), for callers and tests; the loop keeps floats.
+    @property
+    def position_d(self) -> np.ndarray:
+        """The filtered target position [m]."""
+        return np.array(self._position_d)
+
+    @position_d.setter
+    def position_d(self, position: Sequence[float]) -> None:
+        self._position_d = np.asarray(position, dtype=float).reshape(3).tolist()
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """The filtered stiffness (6)."""
+        return np.array(self._stiffness)
+
+    @property
+    def damping(self) -> np.ndarray:
+        """The filtered damping, per unit task-space inertia (6)."""
+        return np.array(self._damping)
+
+    @property
+    def tau_prev(self) -> np.ndarray | None:
+        """The torque of the last step (the rate limit's memory) [Nm], or None."""
+        return None if self._tau_prev is None else np.array(self._tau_prev)
+
+    @tau_prev.setter
+    def tau_prev(self, tau: Sequence[float] | None) -> None:
+        self._tau_prev = None if tau is None else np.asarray(tau, dtype=float).reshape(7).tolist()
+
+    @property
+    def last_unclamped(self) -> np.ndarray:
+        """The last torque after the rate limit, before the torque limits [Nm]."""
+        return np.array(self._unclamped)
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Which joints were at their torque limit in the last step."""
+        return np.array(self._saturated)
 
     @property
     def quaternion_d(self) -> Sequence[float]:
@@ -199,22 +249,22 @@ class CartesianImpedanceController:
         self.restart_filters(
             position, quaternion, self.cfg.default_stiffness, self.cfg.default_damping
         )
-        self.tau_prev = None if tau is None else np.asarray(tau, dtype=float).copy()
+        self.tau_prev = tau
         self.steps = 0
 
     def restart_filters(
         self,
-        position: np.ndarray,
+        position: Sequence[float],
         quaternion: Sequence[float],
-        stiffness: np.ndarray,
-        damping: np.ndarray,
+        stiffness: Sequence[float],
+        damping: Sequence[float],
     ) -> None:
         """Put the filtered target and gains at these values now (a stop: no glide from the
         previous target); pass the same quaternion object to :meth:`compute` afterwards."""
-        self.position_d = np.asarray(position, dtype=float).copy()
+        self.position_d = position
         self.quaternion_d = quaternion
-        self.stiffness = np.asarray(stiffness, dtype=float).copy()
-        self.damping = np.asarray(damping, dtype=float).copy()
+        self._stiffness = np.asarray(stiffness, dtype=float).reshape(6).tolist()
+        self._damping = np.asarray(damping, dtype=float).reshape(6).tolist()
         self._gains_settled = False
         self._damping_matrix = None
 
@@ -229,22 +279,22 @@ class CartesianImpedanceController:
 
     def compute(
         self,
-        q: np.ndarray,
+        q: Sequence[float],
         dq: np.ndarray,
-        position: np.ndarray,
+        position: Sequence[float],
         quaternion: Sequence[float],
         jacobian: np.ndarray,
-        tau_gc: np.ndarray,
+        tau_gc: Sequence[float],
         mass_matrix: np.ndarray | None,
-        target_position: np.ndarray,
+        target_position: Sequence[float],
         target_quaternion: Sequence[float],
         target_stiffness: np.ndarray,
         target_damping: np.ndarray,
     ) -> np.ndarray:
-        """One control step: the 7 joint torques to apply [Nm].
+        """One control step: the 7 joint torques to apply [Nm] (:meth:`compute_list` as an array).
 
         Args:
-            q, dq: arm joint positions [rad] and velocities [rad/s] (7).
+            q, dq: arm joint positions [rad] and velocities [rad/s] (7; ``dq`` an array).
             position, quaternion: measured hand pose in the base frame [m] (unit quaternion
                 x y z w).
             jacobian: 6x7 geometric Jacobian of the hand frame (linear rows first) in the base frame.
@@ -252,11 +302,43 @@ class CartesianImpedanceController:
             mass_matrix: 7x7 joint-space inertia, or None to keep the cached task inertia.
             target_position, target_quaternion: commanded (unfiltered) hand pose, the quaternion
                 unit; the same object as in the step before means the same target.
-            target_stiffness, target_damping: commanded (already clamped) gains.
+            target_stiffness, target_damping: commanded (already clamped) gains; the same
+                objects as in the step before mean the same gains.
         """
+        return np.array(
+            self.compute_list(
+                q, dq, position, quaternion, jacobian, tau_gc, mass_matrix, target_position,
+                target_quaternion, target_stiffness, target_damping,
+            )
+        )  # fmt: skip
+
+    def compute_list(
+        self,
+        q: Sequence[float],
+        dq: np.ndarray,
+        position: Sequence[float],
+        quaternion: Sequence[float],
+        jacobian: np.ndarray,
+        tau_gc: Sequence[float],
+        mass_matrix: np.ndarray | None,
+        target_position: Sequence[float],
+        target_quaternion: Sequence[float],
+        target_stiffness: np.ndarray,
+        target_damping: np.ndarray,
+    ) -> list[float]:
+        """:meth:`compute`, the torques as a list of 7 floats (the 1 kHz loop's form)."""
         cfg = self.cfg
-        a, b = self.alpha_pose, self.alpha_gain
-        self.position_d += a * (target_position - self.position_d)
+        a = self.alpha_pose
+        # Every line below does per element what the numpy expression in its comment did, in
+        # the same order (IEEE arithmetic is the same on floats and float64 arrays).
+        pd = self._position_d  # pd += a * (target - pd)
+        if target_position is not self._p_target:  # numpy scalars are slow in float algebra
+            self._p_target = target_position
+            self._p_floats = tuple(np.asarray(target_position, dtype=float).reshape(3).tolist())
+        tx, ty, tz = self._p_floats
+        pd[0] += a * (tx - pd[0])
+        pd[1] += a * (ty - pd[1])
+        pd[2] += a * (tz - pd[2])
         if target_quaternion is not self._target_q:  # a new target: re-express the filter state
             current = self.quaternion_d
             self._target_q = target_quaternion
@@ -271,13 +353,19 @@ class CartesianImpedanceController:
             and target_stiffness is self._k_target
             and target_damping is self._d_target
         ):
-            self.stiffness += b * (target_stiffness - self.stiffness)
-            self.damping += b * (target_damping - self.damping)
+            b = self.alpha_gain
+            ks, ds = self._stiffness, self._damping  # k += b * (target - k); the same for d
+            kt = np.asarray(target_stiffness, dtype=float).tolist()
+            dt = np.asarray(target_damping, dtype=float).tolist()
+            settled = True
+            for i in range(6):
+                ks[i] += b * (kt[i] - ks[i])
+                ds[i] += b * (dt[i] - ds[i])
+                # max |target - k| < 1e-9 and max |target - d| < 1e-9
+                if not (abs(kt[i] - ks[i]) < 1e-9 and abs(dt[i] - ds[i]) < 1e-9):
+                    settled = False
             self._k_target, self._d_target = target_stiffness, target_damping
-            self._gains_settled = bool(
-                np.abs(target_stiffness - self.stiffness).max() < 1e-9
-                and np.abs(target_damping - self.damping).max() < 1e-9
-            )
+            self._gains_settled = settled
             gains_changed = True
 
         if mass_matrix is not None:
@@ -292,27 +380,52 @@ class CartesianImpedanceController:
         if gains_changed or mass_matrix is not None or self._damping_matrix is None:
             if cfg.damping_uses_inertia:
                 # D = A diag(h) + diag(h) A with A = L^1/2, h = d / 2: kept until A or d change
-                half = 0.5 * self.damping
+                half = 0.5 * np.array(self._damping)
                 self._damping_matrix = self._lambda_sqrt * half + half[:, None] * self._lambda_sqrt
             else:
-                self._damping_matrix = np.diag(self.damping)
+                self._damping_matrix = np.diag(self._damping)
 
-        error = np.concatenate(
-            (self.position_d - position, _quat_error(self.quaternion_d, quaternion))
+        # error = [pd - p, rotvec]; force = k * error - D @ (J @ dq)
+        px, py, pz = position
+        rx, ry, rz = _quat_error(self.quaternion_d, quaternion)
+        dx = (self._damping_matrix @ (jacobian @ dq)).tolist()
+        k = self._stiffness
+        force = np.array(
+            (
+                k[0] * (pd[0] - px) - dx[0],
+                k[1] * (pd[1] - py) - dx[1],
+                k[2] * (pd[2] - pz) - dx[2],
+                k[3] * rx - dx[3],
+                k[4] * ry - dx[4],
+                k[5] * rz - dx[5],
+            )
         )
-        force = self.stiffness * error - self._damping_matrix @ (jacobian @ dq)
-        tau = (
-            jacobian.T @ force
-            + self._ns_proj
-            @ (cfg.nullspace_stiffness * (self.q_ref - q) - cfg.nullspace_damping * dq)
-            + tau_gc
-        )
-        if self.tau_prev is not None:
-            max_step = self._max_step
-            tau = self.tau_prev + np.minimum(np.maximum(tau - self.tau_prev, -max_step), max_step)
-        self.last_unclamped = tau
-        limits = cfg.torque_limits
-        self.saturated = np.abs(tau) >= limits
-        tau = np.minimum(np.maximum(tau, -limits), limits)
-        self.tau_prev = tau
-        return tau
+        # tau = J^T force + N @ (k_ns (q_ref - q) - d_ns dq) + tau_gc
+        kn, dn = cfg.nullspace_stiffness, cfg.nullspace_damping
+        dql = dq.tolist()
+        qr = self._q_ref
+        ns = np.array([kn * (r - qi) - dn * v for r, qi, v in zip(qr, q, dql, strict=True)])
+        jf = (jacobian.T @ force).tolist()
+        nv = (self._ns_proj @ ns).tolist()
+        tau = [x + y + g for x, y, g in zip(jf, nv, tau_gc, strict=True)]
+        prev = self._tau_prev
+        if prev is not None:
+            # tau = prev + minimum(maximum(tau - prev, -m), m): numpy's maximum(x, y) is x
+            # when x >= y, as here
+            m = self._max_step
+            for i in range(7):
+                step = tau[i] - prev[i]
+                step = step if step >= -m else -m
+                step = step if step <= m else m
+                tau[i] = prev[i] + step
+        self._unclamped = tau[:]
+        limits = self._limits
+        saturated = self._saturated
+        for i in range(7):  # saturated = |tau| >= limit; tau = minimum(maximum(tau, -l), l)
+            t, lim = tau[i], limits[i]
+            saturated[i] = abs(t) >= lim
+            t = t if t >= -lim else -lim
+            tau[i] = t if t <= lim else lim
+        self.any_saturated = True in saturated
+        self._tau_prev = tau
+        return tau[:]

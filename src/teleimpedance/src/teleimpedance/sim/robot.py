@@ -15,6 +15,7 @@ through ``on_event`` (not at 1 kHz).
 from __future__ import annotations
 
 import functools
+import itertools
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from teleimpedance.sim.controller import CartesianImpedanceController, Controlle
 LOG = logging.getLogger(__name__)
 
 JOINT_NAMES = (*scn.ARM_JOINT_NAMES, *scn.FINGER_JOINT_NAMES)
+_chain = itertools.chain.from_iterable  # pybullet's nested tuples to one flat array, fast
 
 
 class _Client:
@@ -195,6 +197,7 @@ class SimRobot:
         self.h = scn.build_scene(self.client, self.cfg.scene, self.start)
         h = self.h
         self._movable = h.movable_joints
+        self._read_joints = [*self._movable, h.hand_link]
         self._arm = h.arm_joints
         self._zeros9 = [0.0] * len(self._movable)
         # Default velocity motors off, or TORQUE_CONTROL fights them.
@@ -230,8 +233,8 @@ class SimRobot:
         self.steps = 0
         self._read_state()
         # Command state: hold the start pose with the default gains until a command arrives.
-        self.ctrl.reset(self.position, self._quat, None)
-        self.target_position = self.position.copy()
+        self.ctrl.reset(self._position, self._quat, None)
+        self.target_position = self.position
         self.target_quaternion = self._quat
         self.stiffness = self.cfg.controller.default_stiffness.copy()
         self.damping = self.cfg.controller.default_damping.copy()
@@ -240,10 +243,10 @@ class SimRobot:
         self.hold_reason = "no command yet"
         self._logged_episode = False  # the initial hold is no event; a first bad command is
         self.events: list[str] = []
-        self.tau = np.zeros(7)
+        self._tau = [0.0] * 7
         self.ext_wrench_applied = np.zeros(6)
         self._ext_active = False
-        self.wrench = np.zeros(6)
+        self._wrench = (0.0,) * 6
         self._wrench_alpha = (
             1.0
             if self.cfg.wrench_filter_time_constant <= 0
@@ -366,10 +369,10 @@ class SimRobot:
     def _enter_hold(self, reason: str) -> None:
         if not self.holding:
             self.holding = True
-            self.target_position = self.position.copy()
+            self.target_position = self.position
             self.target_quaternion = self._quat
             # Hold starting from where the hand is: also restart the target filter there.
-            self.ctrl.position_d = self.position.copy()
+            self.ctrl.position_d = self.position
             self.ctrl.quaternion_d = self._quat
         self.hold_reason = reason
         if not self._logged_episode:
@@ -379,19 +382,47 @@ class SimRobot:
             self.on_event(msg)
 
     # ------------------------------------------------------------------ state
+    # The step keeps its state in floats and tuples (numpy costs more per call than these small
+    # vectors' arithmetic); these properties give arrays (copies) to everyone else.
+    @property
+    def position(self) -> np.ndarray:
+        """The hand's position in panda_link0 [m], as the last step read it."""
+        return np.array(self._position)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Arm joint positions [rad] (7)."""
+        return np.array(self.q9[:7])
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Arm joint velocities [rad/s] (7)."""
+        return np.array(self.dq9[:7])
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The arm torques applied in the last step [Nm] (7)."""
+        return np.array(self._tau)
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """The filtered external wrench estimate on the hand (base frame, at the hand origin):
+        force [N] and torque [Nm]."""
+        return np.array(self._wrench)
+
     def _read_state(self) -> None:
         b, h = self.bullet, self.h
-        js = b.getJointStates(h.robot, self._movable)
+        # The hand joint's F/T reading comes with the movable joints' states: one call.
+        js = b.getJointStates(h.robot, self._read_joints)
+        self._ft = js[-1][2]
+        js = js[:-1]
         self.q9 = [s[0] for s in js]
         self.dq9 = [s[1] for s in js]
-        self.q = np.asarray(self.q9[:7])
-        self.dq = np.asarray(self.dq9[:7])
         ls = b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
-        self.position = np.asarray(ls[4])
+        self._position = ls[4]
         self._quat = ls[5]  # a tuple: the controller's algebra is on floats
         self._rot_matrix = b.getMatrixFromQuaternion(ls[5])  # row-major 3x3, 9 floats
         self._com_world = ls[0]
-        self._ft = b.getJointState(h.robot, h.hand_link)[2]
 
     @property
     def quaternion(self) -> np.ndarray:
@@ -414,7 +445,8 @@ class SimRobot:
             self._zeros9,
             self._zeros9,
         )
-        return np.asarray((lin, ang)).reshape(6, -1)[:, :7]
+        # A view of the 6 x 9 array, as before: the BLAS products see the same layout.
+        return np.fromiter(_chain(lin + ang), float, 6 * len(self.q9)).reshape(6, -1)[:, :7]
 
     def _estimate_wrench(self) -> None:
         """External wrench on the hand (base frame, at the hand origin) from the hand joint's F/T sensor.
@@ -432,7 +464,7 @@ class SimRobot:
         sz = r20 * fx + r21 * fy + r22 * fz
         # pybullet reports the moment about the hand link's centre of mass: move it to the origin,
         # m_support = R m + c x f_support with c = com - origin.
-        px, py, pz = self.position.tolist()
+        px, py, pz = self._position
         cx, cy, cz = self._com_world[0] - px, self._com_world[1] - py, self._com_world[2] - pz
         nx = r00 * mx + r01 * my + r02 * mz + cy * sz - cz * sy
         ny = r10 * mx + r11 * my + r12 * mz + cz * sx - cx * sz
@@ -442,14 +474,28 @@ class SimRobot:
         rx = r00 * lx + r01 * ly + r02 * lz
         ry = r10 * lx + r11 * ly + r12 * lz
         mgz = self.ee_mass * self.cfg.gravity
-        raw = np.array((-sx, -sy, -sz - mgz, -nx - ry * mgz, -ny + rx * mgz, -nz))
-        self.wrench = self.wrench + self._wrench_alpha * (raw - self.wrench)
+        # wrench += alpha (raw - wrench) per element, with
+        # raw = (-sx, -sy, -sz - mgz, -nx - ry mgz, -ny + rx mgz, -nz)
+        a = self._wrench_alpha
+        w0, w1, w2, w3, w4, w5 = self._wrench
+        self._wrench = (
+            w0 + a * (-sx - w0),
+            w1 + a * (-sy - w1),
+            w2 + a * (-sz - mgz - w2),
+            w3 + a * (-nx - ry * mgz - w3),
+            w4 + a * (-ny + rx * mgz - w4),
+            w5 + a * (-nz - w5),
+        )
 
     # ------------------------------------------------------------------ stepping
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics + control steps of ``time_step`` each."""
-        b, h = self.bullet, self.h
+        b, h, ctrl = self.bullet, self.h, self.ctrl
+        robot, arm, zeros9 = h.robot, self._arm, self._zeros9
         every = self.cfg.controller.inertia_update_steps
+        inverse_dynamics, mass_matrix = b.calculateInverseDynamics, b.calculateMassMatrix
+        motors, step_simulation = b.setJointMotorControlArray, b.stepSimulation
+        torque_control = pybullet.TORQUE_CONTROL
         for _ in range(n):
             if (
                 not self.holding
@@ -457,20 +503,20 @@ class SimRobot:
                 and self.time - self.command_time > self.cfg.command_timeout
             ):
                 self._enter_hold(f"no command for more than {self.cfg.command_timeout} s")
+            q9, dq9 = self.q9, self.dq9
             jac = self._jacobian()
-            tau_gc = np.asarray(
-                b.calculateInverseDynamics(h.robot, self.q9, self.dq9, self._zeros9)[:7]
-            )
+            tau_gc = inverse_dynamics(robot, q9, dq9, zeros9)[:7]
             mass = None
-            if self.ctrl.steps % every == 0:
-                mass = np.asarray(b.calculateMassMatrix(h.robot, self.q9))[:7, :7]
-            self.ctrl.steps += 1
-            if self.ctrl.tau_prev is None:
-                self.ctrl.tau_prev = tau_gc.copy()
-            tau = self.ctrl.compute(
-                self.q,
-                self.dq,
-                self.position,
+            if ctrl.steps % every == 0:
+                m9 = mass_matrix(robot, q9)
+                mass = np.fromiter(_chain(m9), float, len(m9) ** 2).reshape(len(m9), -1)[:7, :7]
+            ctrl.steps += 1
+            if ctrl._tau_prev is None:
+                ctrl.tau_prev = tau_gc
+            tau = ctrl.compute_list(
+                q9[:7],
+                np.array(dq9[:7]),
+                self._position,
                 self._quat,
                 jac,
                 tau_gc,
@@ -480,24 +526,22 @@ class SimRobot:
                 self.stiffness,
                 self.damping,
             )
-            self.tau = tau
-            if self.ctrl.saturated.any():
+            self._tau = tau
+            if ctrl.any_saturated:
                 self.saturated_steps += 1
-            b.setJointMotorControlArray(
-                h.robot, self._arm, pybullet.TORQUE_CONTROL, forces=tau.tolist()
-            )
+            motors(robot, arm, torque_control, forces=tau)
             if self._ext_active:
                 b.applyExternalForce(
-                    h.robot,
+                    robot,
                     h.hand_link,
                     self.ext_wrench_applied[:3].tolist(),
-                    self.position.tolist(),
+                    list(self._position),
                     pybullet.WORLD_FRAME,
                 )
                 b.applyExternalTorque(
-                    h.robot, h.hand_link, self.ext_wrench_applied[3:].tolist(), pybullet.WORLD_FRAME
+                    robot, h.hand_link, self.ext_wrench_applied[3:].tolist(), pybullet.WORLD_FRAME
                 )
-            b.stepSimulation()
+            step_simulation()
             self.steps += 1
             self.time = self._t0 + self.steps * self.dt
             self._read_state()
@@ -506,12 +550,12 @@ class SimRobot:
     # ------------------------------------------------------------------ readings
     def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """panda_hand in panda_link0: (position [m], quaternion x y z w)."""
-        return self.position.copy(), self.quaternion
+        return self.position, self.quaternion
 
     def joint_state(self) -> JointState:
         """Arm and finger joints: positions, velocities, efforts (arm: applied torque; fingers: motor force)."""
         js = self.bullet.getJointStates(self.h.robot, self.h.finger_joints)
-        effort = np.concatenate([self.tau, [s[3] for s in js]])
+        effort = np.array([*self._tau, *(s[3] for s in js)])
         return JointState(JOINT_NAMES, np.asarray(self.q9), np.asarray(self.dq9), effort)
 
     def object_poses(self) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
