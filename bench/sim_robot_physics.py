@@ -1,155 +1,205 @@
-"""Benchmark: physics + Cartesian impedance controller of SimRobot, against pure stepSimulation.
+"""Benchmark: where a 1 kHz SimRobot step spends its time, now and before it was made faster.
 
-Prints, for the same scene and the same run (so machine load affects both alike):
-- the baseline: bare ``stepSimulation`` of the same scene, the arm held in the ready posture by
-  pybullet's default joint motors (no Python in the loop) [steps/s];
-- (wall-clock and CPU-time figures: on a shared machine the CPU time is the one-core figure)
-- the full SimRobot step (state read, Jacobian, inverse dynamics, task inertia every N steps,
-  impedance law, filters, torque limits, wrench estimate, physics) while tracking a moving target,
-  as a real-time factor (sim seconds per wall second at 1 kHz; target >= 5) and as a ratio to
-  the baseline;
-- the same with the node's reads (joint_state and ee_pose at 200 Hz, object_poses and task_state
-  at 50 Hz: the node's default rates), without ROS serialisation;
-- the floor of any Python controller on pybullet's API: per step, the physics alone and the
-  pybullet calls a SimRobot step makes (state reads, Jacobian, inverse dynamics, mass matrix every
-  N steps, the torque command) without any of the maths between them.
+Prints, all measured in the same run (the machine is shared: ratios within the run are the
+figures to trust, absolute values move with the load):
 
-Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 5]`` (one core).
+1. What the physics costs: bare ``stepSimulation`` (no Python in the loop) of a Panda alone, of
+   the Panda with the table, with table and peg, and of the whole scene; and the physics step
+   inside a controlled SimRobot run (torque control, gear constraint, F/T sensor) [us per step].
+2. Per stage of a SimRobot step while tracking a 5 cm circle at 0.5 Hz, for the previous step
+   (``tests/sim_previous``, commit e9b3632) and the current one: stepSimulation, each pybullet
+   call, the controller, the wrench estimate and the rest (state conversion, the loop) [us per
+   step, wall time inside the process, the median of interleaved batches; the probes add
+   ~0.2 us per timed call, counted in "rest"].
+3. The whole step without the probes, previous vs current, as a real-time factor (sim seconds
+   per CPU second; target >= 5x for the node) and their ratio; the same with the node's state
+   reads at its default rates (joint_state, ee_pose and wrench at 100 Hz, object_poses and
+   task_state at 50 Hz), without ROS serialisation.
+
+Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 3] [--batches 12]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet
+import pybullet_data
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from sim_previous.robot import PreviousSimRobot
 
 from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimRobot
 
+clock = time.thread_time  # CPU time of this thread: other processes' load counts less
+tick = time.perf_counter  # for the probes: thread_time is a system call, ~1 us, too dear there
 
-def baseline(cfg: scene.SceneConfig, steps: int) -> tuple[float, float]:
-    """Bare stepSimulation of the same scene, the arm held by pybullet's default joint motors
-    (no Python control at all): (per wall second, per CPU second) [steps/s]."""
+API_CALLS = (
+    "calculateJacobian",
+    "calculateInverseDynamics",
+    "calculateMassMatrix",
+    "setJointMotorControlArray",
+    "getJointStates",
+    "getJointState",
+    "getLinkState",
+    "getMatrixFromQuaternion",
+)
+
+
+def bare_physics(variant: str, steps: int) -> float:
+    """us per bare stepSimulation (default joint motors hold the arm; no Python control)."""
     cid = pybullet.connect(pybullet.DIRECT)
     try:
         pybullet.setGravity(0, 0, -9.81, physicsClientId=cid)
         pybullet.setTimeStep(0.001, physicsClientId=cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=cid)
-        scene.build_scene(cid, cfg)
-        t0, c0 = time.perf_counter(), time.process_time()
+        if variant == "panda":
+            urdf = str(Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf")
+            pybullet.loadURDF(urdf, useFixedBase=True, physicsClientId=cid)
+        else:
+            h = scene.build_scene(cid, scene.SceneConfig.from_dict(scene.load_config()["scene"]))
+            keep = {"table": (h.table,), "peg": (h.table, h.peg), "scene": (h.table, h.peg, h.hole)}
+            for body in (h.table, h.peg, h.hole):
+                if body not in keep[variant]:
+                    pybullet.removeBody(body, physicsClientId=cid)
+        for _ in range(200):  # settle
+            pybullet.stepSimulation(physicsClientId=cid)
+        t0 = clock()
         for _ in range(steps):
             pybullet.stepSimulation(physicsClientId=cid)
-        return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
+        return (clock() - t0) / steps * 1e6
     finally:
         pybullet.disconnect(cid)
 
 
-def controlled(seconds: float, with_reads: bool) -> tuple[float, float, int]:
-    """SimRobot tracking a 5 cm circle at 0.5 Hz: steps per wall second, per CPU second, and the
-    number of torque-saturated steps."""
-    sim = SimRobot(scene.load_config())
-    p0, q0 = sim.ee_pose()
-    k = np.array([800.0] * 3 + [40.0] * 3)
-    d = 2 * 0.707 * np.sqrt(k)
-    steps = int(seconds / sim.dt)
-    read_every = int(round(1.0 / (200.0 * sim.dt)))
-    t0, c0 = time.perf_counter(), time.process_time()
-    for i in range(steps):
-        if i % 10 == 0:  # commands at 100 Hz, like teleop
-            a = 2 * np.pi * 0.5 * sim.time
-            sim.set_command(p0 + 0.05 * np.array([0.0, np.sin(a), 1 - np.cos(a)]), q0, k, d)
-        sim.step(1)
-        if with_reads and i % read_every == 0:
-            sim.joint_state()
-            sim.ee_pose()
-            if i % (4 * read_every) == 0:
-                sim.object_poses()
-                sim.task_state()
-    rate = steps / (time.perf_counter() - t0)
-    cpu = steps / (time.process_time() - c0)
-    sat = sim.saturated_steps
-    sim.close()
-    return rate, cpu, sat
+class Tracker:
+    """Drives a robot along the 5 cm circle (commands at 100 Hz, like teleop)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self.p0, self.q0 = sim.ee_pose()
+        self.k = np.array([800.0] * 3 + [40.0] * 3)
+        self.d = 2 * 0.707 * np.sqrt(self.k)
+        self.i = 0
+
+    def run(self, steps: int, reads: bool = False) -> None:
+        sim = self.sim
+        for _ in range(steps):
+            if self.i % 10 == 0:
+                a = 2 * np.pi * 0.5 * sim.time
+                target = self.p0 + 0.05 * np.array([0.0, np.sin(a), 1 - np.cos(a)])
+                sim.set_command(target, self.q0, self.k, self.d)
+            sim.step(1)
+            if reads and self.i % 10 == 0:
+                sim.joint_state()
+                sim.ee_pose()
+                sim.wrench  # noqa: B018 (a read, as the node publishes it)
+                if self.i % 20 == 0:
+                    sim.object_poses()
+                    sim.task_state()
+            self.i += 1
 
 
-def api_floor(seconds: float) -> tuple[float, float, float]:
-    """SimRobot tracking the same circle; each step also makes, timed on their own, the pybullet
-    calls of a step (reads of the current state: they change nothing) and times stepSimulation.
-    Returns (API calls, physics, whole step without the probe) [us per step]."""
-    sim = SimRobot(scene.load_config())
-    b, h = sim.bullet, sim.h
-    p0, q0 = sim.ee_pose()
-    k = np.array([800.0] * 3 + [40.0] * 3)
-    d = 2 * 0.707 * np.sqrt(k)
-    every = sim.cfg.controller.inertia_update_steps
-    physics = [0.0]
-    step_simulation = b.stepSimulation
+def probe(sim: Any, totals: dict[str, float]) -> Callable[[], None]:
+    """Time each stage of ``sim``'s steps into ``totals`` [s]; returns the undo."""
+    undo = []
 
-    def timed_step() -> None:
-        t = time.perf_counter()
-        step_simulation()
-        physics[0] += time.perf_counter() - t
+    def wrap(owner: Any, name: str, key: str) -> None:
+        f = getattr(owner, name)
 
-    b.stepSimulation = timed_step
-    steps = int(seconds / sim.dt)
-    api = whole = 0.0
-    for i in range(steps):
-        if i % 10 == 0:
-            a = 2 * np.pi * 0.5 * sim.time
-            sim.set_command(p0 + 0.05 * np.array([0.0, np.sin(a), 1 - np.cos(a)]), q0, k, d)
-        t0 = time.perf_counter()
-        js = b.getJointStates(h.robot, sim._movable)
-        q9, dq9 = [s[0] for s in js], [s[1] for s in js]
-        b.getLinkState(h.robot, h.hand_link, computeForwardKinematics=True)
-        b.getJointState(h.robot, h.hand_link)
-        b.calculateJacobian(h.robot, h.hand_link, sim._hand_origin_in_com, q9, sim._zeros9,
-                            sim._zeros9)  # fmt: skip
-        b.calculateInverseDynamics(h.robot, q9, dq9, sim._zeros9)
-        if i % every == 0:
-            b.calculateMassMatrix(h.robot, q9)
-        b.setJointMotorControlArray(h.robot, sim._arm, pybullet.TORQUE_CONTROL,
-                                    forces=sim.tau.tolist())  # fmt: skip
-        t1 = time.perf_counter()
-        sim.step(1)
-        api += t1 - t0
-        whole += time.perf_counter() - t1
-    sim.close()
-    return api / steps * 1e6, physics[0] / steps * 1e6, whole / steps * 1e6
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t = tick()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                totals[key] = totals.get(key, 0.0) + tick() - t
+
+        setattr(owner, name, timed)
+        undo.append((owner, name, f))
+
+    for name in ("stepSimulation", *API_CALLS):
+        wrap(sim.bullet, name, name)
+    ctrl = sim.ctrl
+    wrap(ctrl, "compute_list" if hasattr(ctrl, "compute_list") else "compute", "controller")
+    wrap(sim, "_estimate_wrench", "wrench estimate")
+    wrap(sim, "step", "whole step")
+
+    def restore() -> None:
+        for owner, name, f in undo:
+            setattr(owner, name, f)
+
+    return restore
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
+    parser.add_argument("--seconds", type=float, default=3.0, help="sim seconds per measurement")
+    parser.add_argument("--batches", type=int, default=12, help="interleaved batches")
     args = parser.parse_args()
-    cfg = scene.SceneConfig.from_dict(scene.load_config()["scene"])
     steps = int(args.seconds / 0.001)
-    base, base_cpu = baseline(cfg, steps)
-    ctrl, ctrl_cpu, sat = controlled(args.seconds, with_reads=False)
-    reads, reads_cpu, _ = controlled(args.seconds, with_reads=True)
-    print("real-time factor at 1 kHz (sim s per second): wall clock | CPU time of this process")
-    print(
-        f"baseline stepSimulation (scene, no control): {base / 1e3:6.1f}x | {base_cpu / 1e3:6.1f}x"
-    )
-    print(
-        f"physics + impedance controller:             {ctrl / 1e3:6.1f}x | {ctrl_cpu / 1e3:6.1f}x"
-        "   (target >= 5x on one core)"
-    )
-    print(
-        f"  + the node's state reads (200 / 50 Hz):    {reads / 1e3:6.1f}x | {reads_cpu / 1e3:6.1f}x"
-    )
-    print(
-        f"controller step vs bare step: {base_cpu / ctrl_cpu:4.2f}x the CPU time;"
-        f" {1e6 / ctrl_cpu:5.0f} us CPU per step"
-    )
+    cfg = scene.load_config()
+
+    print("1. physics alone, bare stepSimulation [us per 1 ms step, CPU]")
+    for variant, label in (
+        ("panda", "Panda alone"),
+        ("table", "Panda + table"),
+        ("peg", "Panda + table + peg (resting contact)"),
+        ("scene", "the scene (+ hole fixture)"),
+    ):
+        print(f"   {label:40s} {bare_physics(variant, steps):6.1f}")
+
+    robots = {"previous": PreviousSimRobot(cfg, on_event=lambda m: None),
+              "current": SimRobot(cfg, on_event=lambda m: None)}  # fmt: skip
+    trackers = {name: Tracker(sim) for name, sim in robots.items()}
+    batch = max(100, steps // args.batches)
+    stages: dict[str, dict[str, list[float]]] = {name: {} for name in robots}
+    for _ in range(args.batches):
+        for name, sim in robots.items():
+            totals: dict[str, float] = {}
+            restore = probe(sim, totals)
+            trackers[name].run(batch)
+            restore()
+            for key, value in totals.items():
+                stages[name].setdefault(key, []).append(value / batch * 1e6)
+    med = {n: {k: statistics.median(v) for k, v in s.items()} for n, s in stages.items()}
+    for n in med:
+        api = sum(med[n].get(k, 0.0) for k in API_CALLS)
+        known = med[n]["stepSimulation"] + api + med[n]["controller"] + med[n]["wrench estimate"]
+        med[n]["pybullet calls"] = api
+        med[n]["rest (conversions, loop, probes)"] = med[n]["whole step"] - known
+    print(f"   physics inside a controlled SimRobot run: {med['current']['stepSimulation']:.1f}")
+    print("2. per stage of a SimRobot step [us, CPU, median of batches]: previous  current  ratio")
+    for key in ("stepSimulation", *API_CALLS, "pybullet calls", "controller", "wrench estimate",
+                "rest (conversions, loop, probes)", "whole step"):  # fmt: skip
+        old, new = med["previous"].get(key, 0.0), med["current"].get(key, 0.0)
+        ratio = f"{old / new:5.2f}x" if new > 0.05 else "    -"
+        print(f"   {key:34s} {old:7.1f}  {new:7.1f}  {ratio}")
+
+    print("3. the whole step, no probes [real-time factor, CPU]: previous  current  speed-up")
+    for reads in (False, True):
+        times: dict[str, list[float]] = {name: [] for name in robots}
+        for _ in range(args.batches):
+            for name in robots:
+                t0 = clock()
+                trackers[name].run(batch, reads)
+                times[name].append((clock() - t0) / batch)
+        old, new = (statistics.median(times[n]) for n in ("previous", "current"))
+        label = "with the node's reads (100 / 50 Hz)" if reads else "physics + controller"
+        print(f"   {label:38s} {1e-3 / old:6.2f}x  {1e-3 / new:6.2f}x  {old / new:5.2f}x"
+              f"   ({old * 1e6:.0f} -> {new * 1e6:.0f} us per step)")  # fmt: skip
+    sat = {name: sim.saturated_steps for name, sim in robots.items()}
     print(f"torque-saturated steps while tracking: {sat}")
-    api, physics, whole = api_floor(args.seconds)
-    print(
-        f"per step: physics {physics:.0f} us + pybullet calls {api:.0f} us = a floor of "
-        f"{1e3 / (physics + api):.1f}x real time for any Python controller on this API; the "
-        f"whole SimRobot step {whole:.0f} us ({1e3 / whole:.1f}x)"
-    )
+    for sim in robots.values():
+        sim.close()
 
 
 if __name__ == "__main__":

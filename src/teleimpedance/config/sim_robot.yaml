@@ -10,6 +10,7 @@ objects_rate: 50.0        # sim/objects, sim/task and the peg/hole TF [Hz, sim t
 clock_period: 0.005       # /clock is published every this much sim time [s] (>= time_step)
 robot_description_param: robot_description  # where the URDF (file:// mesh paths) is stored [param name]
 publisher_queue_size: 0   # rospy queue_size of the publishers; 0 = synchronous (no writer threads) [msgs]
+profile_period: 0.0       # log the loop's wall time per stage (inputs, step, clock, topics, pacing) this often; 0 = off [s of wall time]
 
 physics:
   time_step: 0.001        # physics and control period [s] (1 kHz)

@@ -35,6 +35,7 @@ NODE_DEFAULTS: dict[str, Any] = {
     "base_frame": "panda_link0",
     "publish_object_tf": True,
     "publisher_queue_size": 0,
+    "profile_period": 0.0,
 }
 
 
@@ -82,6 +83,7 @@ class SimRobotNode:
         ~clock_period (float, s, 0.005),
         ~robot_description_param (str, robot_description), ~base_frame (str, panda_link0),
         ~publish_object_tf (bool, true), ~publisher_queue_size (int, 0 = synchronous publishing),
+        ~profile_period (float, s of wall time, 0 = off: log the loop's cost per stage this often),
         ~physics/*, ~scene/*, ~controller/*, ~gripper/*,
         ~safety/*, ~wrench/*.
     """
@@ -103,6 +105,7 @@ class SimRobotNode:
         objects_rate = node["objects_rate"]
         self.clock_period = node["clock_period"]
         self.queue_size = node["publisher_queue_size"]
+        self.profile_period = node["profile_period"]
         if min(rate, objects_rate, self.rtf, self.clock_period) <= 0:
             msg = (
                 f"{ns}publish_rate, {ns}objects_rate, {ns}real_time_factor and "
@@ -286,8 +289,12 @@ class SimRobotNode:
         wall0 = time.perf_counter()
         sim0 = sim.time
         eps = 0.5 * sim.dt
+        profile = _LoopProfile(self.profile_period) if self.profile_period > 0 else None
+        tick = time.perf_counter
         with quiet_at_shutdown():  # a publish as the shutdown closes the topics
             while not rospy.is_shutdown():
+                if profile is not None:
+                    t_start = tick()
                 if self._reset_requested.is_set():
                     self._reset_requested.clear()
                     self.resets += 1
@@ -295,8 +302,13 @@ class SimRobotNode:
                     sim.reset(seed, keep_time=True)  # the ROS clock never goes backwards
                     rospy.set_param("~episode_seed", -1 if seed is None else seed)
                     self._reset_done.set()
-                self._apply_inputs()
+                if self._command is not None or self._stop is not None or self._gripper is not None:
+                    self._apply_inputs()  # (a reference read needs no lock; the swap takes it)
+                if profile is not None:
+                    t_inputs = tick()
                 sim.step(1)
+                if profile is not None:
+                    t_step = tick()
                 t = sim.time
                 stamp = None
                 if t + eps >= next_clock:
@@ -306,16 +318,22 @@ class SimRobotNode:
                     next_clock += self.clock_period
                     if next_clock < t:
                         next_clock = t + self.clock_period
+                if profile is not None:
+                    t_clock = tick()
                 if t + eps >= next_pub:
                     self._publish(stamp or rospy.Time.from_sec(t))
                     next_pub += self.publish_period
                     if next_pub < t:
                         next_pub = t + self.publish_period
+                if profile is not None:
+                    t_state = tick()
                 if t + eps >= next_objects:
                     self._publish_objects(stamp or rospy.Time.from_sec(t))
                     next_objects += self.objects_period
                     if next_objects < t:
                         next_objects = t + self.objects_period
+                if profile is not None:
+                    t_objects = tick()
                 if self.real_time:
                     ahead = (t - sim0) / self.rtf - (time.perf_counter() - wall0)
                     if ahead > 0.002:
@@ -323,7 +341,49 @@ class SimRobotNode:
                     elif ahead < -0.5:  # far behind (machine busy): do not try to catch up
                         wall0 = time.perf_counter()
                         sim0 = t
+                if profile is not None:
+                    report = profile.add(
+                        t_start, t_inputs, t_step, t_clock, t_state, t_objects, tick(), sim.dt
+                    )
+                    if report:
+                        rospy.loginfo(report)
         sim.close()
+
+
+class _LoopProfile:
+    """The sim loop's wall time per stage, reported every ``period`` seconds of wall time."""
+
+    STAGES = ("inputs", "step", "clock", "state topics", "object topics", "pacing")
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self._reset(time.perf_counter())
+
+    def _reset(self, now: float) -> None:
+        self.totals = [0.0] * len(self.STAGES)
+        self.steps = 0
+        self.since = now
+
+    def add(self, *marks_and_dt: float) -> str:
+        """Add one loop's time marks (perf_counter, in stage order) and the step's sim time [s];
+        returns the report when one is due, else ""."""
+        *marks, dt = marks_and_dt
+        for i in range(len(self.STAGES)):
+            self.totals[i] += marks[i + 1] - marks[i]
+        self.steps += 1
+        now = marks[-1]
+        wall = now - self.since
+        if wall < self.period:
+            return ""
+        per_step = [1e6 * v / self.steps for v in self.totals]
+        stages = ", ".join(f"{n} {v:.1f}" for n, v in zip(self.STAGES, per_step, strict=True))
+        rtf = self.steps * dt / wall
+        report = (
+            f"sim_robot loop: {rtf:.2f}x real time over {wall:.1f} s; us per step: {stages}; "
+            f"other (the loop, other threads) {1e6 * wall / self.steps - sum(per_step):.1f}"
+        )
+        self._reset(now)
+        return report
 
 
 def main() -> None:
