@@ -6,9 +6,11 @@ Starts its own roscore on a free port, then the node once per setting of (``~pub
 (``current``; ``previous`` = the node running the SimRobot step of commit e9b3632, from
 ``tests/sim_previous``, via ``bench/sim_robot_previous_node.py``), and measures the sim time
 advanced per wall second from ``/clock`` (the real-time factor with publishing) and the
-received ``joint_states`` rate in wall time. This process subscribes to ``/clock`` and
-``joint_states`` only (the other topics have no subscriber, so rospy skips their
-serialisation). The node's ``~profile_period`` reports its loop's wall time per stage (inputs,
+received ``joint_states`` rate in wall time. This process subscribes to every topic the node
+publishes (``/clock``, ``joint_states``, ``robot/ee_pose``, ``robot/wrench``, ``sim/objects``,
+``sim/task``, ``/tf``: as the recorder of a session does), or with ``--topics clock`` to
+``/clock`` and ``joint_states`` only (the node builds no message for a topic without
+subscribers). The node's ``~profile_period`` reports its loop's wall time per stage (inputs,
 SimRobot step, /clock, state topics, object topics, pacing, the rest), printed per setting.
 The first settings (previous and current, alternating) are the node's defaults; then one that
 publishes next to nothing (a slow clock: the cost of publishing is the difference); then a sweep
@@ -49,6 +51,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="wall seconds per setting")
     parser.add_argument("--repeats", type=int, default=2, help="previous/current alternations")
     parser.add_argument("--no-sweep", action="store_true", help="only defaults and quiet rows")
+    parser.add_argument("--topics", choices=("all", "clock"), default="all",
+                        help="subscribe to all the node's topics, or to /clock and joint_states")  # fmt: skip
     args = parser.parse_args()
     core = RosCore()
     core.start()
@@ -71,6 +75,16 @@ def main() -> None:
 
     rospy.Subscriber("/clock", Clock, on_clock, queue_size=100)
     rospy.Subscriber("/joint_states", JointState, on_joints, queue_size=100)
+    if args.topics == "all":
+        from geometry_msgs.msg import PoseArray, PoseStamped, WrenchStamped
+        from tf2_msgs.msg import TFMessage
+
+        from teleimpedance_msgs.msg import TaskStatus
+
+        for topic, cls in (("/robot/ee_pose", PoseStamped), ("/robot/wrench", WrenchStamped),
+                           ("/sim/objects", PoseArray), ("/sim/task", TaskStatus),
+                           ("/tf", TFMessage)):  # fmt: skip
+            rospy.Subscriber(topic, cls, lambda _msg: None, queue_size=100)
 
     def measure(setting: tuple[float, float, float, int], step: str) -> tuple[float, float, str]:
         rate, objects_rate, clock_period, queue = setting
@@ -114,7 +128,8 @@ def main() -> None:
             load = os.getloadavg()[0]
             rtf, js, report = measure(setting, step)
             rows.append((setting, step, rtf, js, load, report))
-            print(f"{setting} {step}: {rtf:.2f}x (load {load:.1f}); {report}", flush=True)
+            print(f"{setting} {step}, {args.topics} topics subscribed: {rtf:.2f}x (load {load:.1f});"
+                  f" {report}", flush=True)  # fmt: skip
     finally:
         rospy.signal_shutdown("done")
         core.stop()

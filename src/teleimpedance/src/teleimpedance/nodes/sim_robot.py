@@ -223,46 +223,43 @@ class SimRobotNode:
         if grip is not None:
             self.sim.set_gripper(grip.closed, grip.width, grip.force)
 
+    # A topic nobody subscribes to gets no message built (rospy would drop it unserialised).
     def _publish(self, stamp: rospy.Time) -> None:
         """joint_states, robot/ee_pose, robot/wrench."""
         sim = self.sim
-        js = sim.joint_state()
-        self._js.header.stamp = stamp
-        self._js.position = js.position.tolist()
-        self._js.velocity = js.velocity.tolist()
-        self._js.effort = js.effort.tolist()
-        self.pub_joints.publish(self._js)
+        if self.pub_joints.get_num_connections():
+            js = sim.joint_state()
+            self._js.header.stamp = stamp
+            self._js.position = js.position.tolist()
+            self._js.velocity = js.velocity.tolist()
+            self._js.effort = js.effort.tolist()
+            self.pub_joints.publish(self._js)
 
-        pos, quat = sim.ee_pose()
-        self._pose.header.stamp = stamp
-        fill_pose(self._pose.pose, pos, quat)
-        self.pub_pose.publish(self._pose)
+        if self.pub_pose.get_num_connections():
+            pos, quat = sim.ee_pose()
+            self._pose.header.stamp = stamp
+            fill_pose(self._pose.pose, pos, quat)
+            self.pub_pose.publish(self._pose)
 
-        w = sim.wrench
-        self._wrench.header.stamp = stamp
-        f, t = self._wrench.wrench.force, self._wrench.wrench.torque
-        f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
-        self.pub_wrench.publish(self._wrench)
+        if self.pub_wrench.get_num_connections():
+            w = sim.wrench
+            self._wrench.header.stamp = stamp
+            f, t = self._wrench.wrench.force, self._wrench.wrench.torque
+            f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+            self.pub_wrench.publish(self._wrench)
 
     def _publish_objects(self, stamp: rospy.Time) -> None:
         """sim/objects, sim/task and the objects' TF."""
         sim = self.sim
-        (pp, pq), (hp, hq) = sim.object_poses()
-        self._objects.header.stamp = stamp
-        fill_pose(self._objects.poses[0], pp, pq)
-        fill_pose(self._objects.poses[1], hp, hq)
-        self.pub_objects.publish(self._objects)
+        tf = self.tf if self.tf is not None and self.tf.pub_tf.get_num_connections() else None
+        if tf is not None or self.pub_objects.get_num_connections():
+            (pp, pq), (hp, hq) = sim.object_poses()
+            self._objects.header.stamp = stamp
+            fill_pose(self._objects.poses[0], pp, pq)
+            fill_pose(self._objects.poses[1], hp, hq)
+            self.pub_objects.publish(self._objects)
 
-        ts = sim.task_state()
-        self._task.header.stamp = stamp
-        self._task.phase = ts.phase
-        self._task.insertion_depth = ts.insertion_depth
-        self._task.lateral_error = ts.lateral_error
-        self._task.peg_grasped = ts.peg_grasped
-        self._task.success = ts.success
-        self.pub_task.publish(self._task)
-
-        if self.tf is not None:
+        if tf is not None:
             out = []
             for child, (p, q) in (("peg", (pp, pq)), ("hole", (hp, hq))):
                 tr = TransformStamped()
@@ -277,7 +274,18 @@ class SimRobotNode:
                 r = tr.transform.rotation
                 r.x, r.y, r.z, r.w = (float(v) for v in q)
                 out.append(tr)
-            self.tf.sendTransform(out)
+            tf.sendTransform(out)
+
+        if not self.pub_task.get_num_connections():
+            return
+        ts = sim.task_state()
+        self._task.header.stamp = stamp
+        self._task.phase = ts.phase
+        self._task.insertion_depth = ts.insertion_depth
+        self._task.lateral_error = ts.lateral_error
+        self._task.peg_grasped = ts.peg_grasped
+        self._task.success = ts.success
+        self.pub_task.publish(self._task)
 
     def spin(self) -> None:
         """Step, publish and pace until shutdown."""
