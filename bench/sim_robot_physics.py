@@ -9,20 +9,20 @@ figures to trust, absolute values move with the load):
 2. Per stage of a SimRobot step while tracking a 5 cm circle at 0.5 Hz, for the previous step
    (``tests/sim_previous``, commit e9b3632) and the current one: stepSimulation, each pybullet
    call, the controller, the wrench estimate and the rest (state conversion, the loop) [us per
-   step, wall time inside the process, the median of interleaved batches; the probes add
-   ~0.2 us per timed call, counted in "rest"].
+   step, wall time inside the process, the fastest of interleaved batches (the least disturbed
+   by other processes); the probes add ~0.2 us per timed call, counted in "rest"].
 3. The whole step without the probes, previous vs current, as a real-time factor (sim seconds
-   per CPU second; target >= 5x for the node) and their ratio; the same with the node's state
+   per CPU second of this thread, the fastest batch; target >= 5x for the node) and their
+   ratio; the same with the node's state
    reads at its default rates (joint_state, ee_pose and wrench at 100 Hz, object_poses and
    task_state at 50 Hz), without ROS serialisation.
 
-Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 3] [--batches 12]``.
+Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 3] [--batches 20]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -143,7 +143,7 @@ def probe(sim: Any, totals: dict[str, float]) -> Callable[[], None]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="sim seconds per measurement")
-    parser.add_argument("--batches", type=int, default=12, help="interleaved batches")
+    parser.add_argument("--batches", type=int, default=20, help="interleaved batches")
     args = parser.parse_args()
     steps = int(args.seconds / 0.001)
     cfg = scene.load_config()
@@ -170,14 +170,14 @@ def main() -> None:
             restore()
             for key, value in totals.items():
                 stages[name].setdefault(key, []).append(value / batch * 1e6)
-    med = {n: {k: statistics.median(v) for k, v in s.items()} for n, s in stages.items()}
+    med = {n: {k: min(v) for k, v in s.items()} for n, s in stages.items()}
     for n in med:
         api = sum(med[n].get(k, 0.0) for k in API_CALLS)
         known = med[n]["stepSimulation"] + api + med[n]["controller"] + med[n]["wrench estimate"]
         med[n]["pybullet calls"] = api
         med[n]["rest (conversions, loop, probes)"] = med[n]["whole step"] - known
     print(f"   physics inside a controlled SimRobot run: {med['current']['stepSimulation']:.1f}")
-    print("2. per stage of a SimRobot step [us, CPU, median of batches]: previous  current  ratio")
+    print("2. per stage of a SimRobot step [us, the fastest batch]: previous  current  ratio")
     for key in ("stepSimulation", *API_CALLS, "pybullet calls", "controller", "wrench estimate",
                 "rest (conversions, loop, probes)", "whole step"):  # fmt: skip
         old, new = med["previous"].get(key, 0.0), med["current"].get(key, 0.0)
@@ -192,7 +192,7 @@ def main() -> None:
                 t0 = clock()
                 trackers[name].run(batch, reads)
                 times[name].append((clock() - t0) / batch)
-        old, new = (statistics.median(times[n]) for n in ("previous", "current"))
+        old, new = (min(times[n]) for n in ("previous", "current"))
         label = "with the node's reads (100 / 50 Hz)" if reads else "physics + controller"
         print(f"   {label:38s} {1e-3 / old:6.2f}x  {1e-3 / new:6.2f}x  {old / new:5.2f}x"
               f"   ({old * 1e6:.0f} -> {new * 1e6:.0f} us per step)")  # fmt: skip
