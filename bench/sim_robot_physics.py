@@ -8,9 +8,9 @@ figures to trust, absolute values move with the load):
    inside a controlled SimRobot run (torque control, gear constraint, F/T sensor) [us per step].
 2. Per stage of a SimRobot step while tracking a 5 cm circle at 0.5 Hz, for the previous step
    (``tests/sim_previous``, commit e9b3632) and the current one: stepSimulation, each pybullet
-   call, the controller, the wrench estimate and the rest (state conversion, the loop) [us per
-   step, wall time inside the process, the fastest of interleaved batches (the least disturbed
-   by other processes); the probes add ~0.2 us per timed call, counted in "rest"].
+   call, the controller, the wrench estimate and the rest (state conversion, the loop: the
+   whole step without probes minus the stages) [us per step, CPU time of this thread, the
+   fastest of interleaved batches; each probe's own cost, measured, is subtracted].
 3. The whole step without the probes, previous vs current, as a real-time factor (sim seconds
    per CPU second of this thread, the fastest batch; target >= 5x for the node) and their
    ratio; the same with the node's state
@@ -41,7 +41,6 @@ from teleimpedance.sim import scene
 from teleimpedance.sim.robot import SimRobot
 
 clock = time.thread_time  # CPU time of this thread: other processes' load counts less
-tick = time.perf_counter  # for the probes: thread_time is a system call, ~1 us, too dear there
 
 API_CALLS = (
     "calculateJacobian",
@@ -109,21 +108,36 @@ class Tracker:
             self.i += 1
 
 
-def probe(sim: Any, totals: dict[str, float]) -> Callable[[], None]:
-    """Time each stage of ``sim``'s steps into ``totals`` [s]; returns the undo."""
+def _timed(f: Callable[..., Any], key: str, totals: dict[str, float],
+           counts: dict[str, int]) -> Callable[..., Any]:  # fmt: skip
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t = clock()
+        try:
+            return f(*args, **kwargs)
+        finally:
+            totals[key] = totals.get(key, 0.0) + clock() - t
+            counts[key] = counts.get(key, 0) + 1
+
+    return timed
+
+
+def probe_overhead() -> float:
+    """What a probe adds to the time it reports for a call [s] (thread_time is a system call)."""
+    totals: dict[str, float] = {}
+    f = _timed(lambda: None, "x", totals, {})
+    for _ in range(20000):
+        f()
+    return totals["x"] / 20000
+
+
+def probe(sim: Any, totals: dict[str, float], counts: dict[str, int]) -> Callable[[], None]:
+    """Time each stage of ``sim``'s steps into ``totals`` [s, CPU], calls into ``counts``;
+    returns the undo."""
     undo = []
 
     def wrap(owner: Any, name: str, key: str) -> None:
         f = getattr(owner, name)
-
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            t = tick()
-            try:
-                return f(*args, **kwargs)
-            finally:
-                totals[key] = totals.get(key, 0.0) + tick() - t
-
-        setattr(owner, name, timed)
+        setattr(owner, name, _timed(f, key, totals, counts))
         undo.append((owner, name, f))
 
     for name in ("stepSimulation", *API_CALLS):
@@ -131,7 +145,6 @@ def probe(sim: Any, totals: dict[str, float]) -> Callable[[], None]:
     ctrl = sim.ctrl
     wrap(ctrl, "compute_list" if hasattr(ctrl, "compute_list") else "compute", "controller")
     wrap(sim, "_estimate_wrench", "wrench estimate")
-    wrap(sim, "step", "whole step")
 
     def restore() -> None:
         for owner, name, f in undo:
@@ -161,41 +174,49 @@ def main() -> None:
               "current": SimRobot(cfg, on_event=lambda m: None)}  # fmt: skip
     trackers = {name: Tracker(sim) for name, sim in robots.items()}
     batch = max(100, steps // args.batches)
-    stages: dict[str, dict[str, list[float]]] = {name: {} for name in robots}
-    for _ in range(args.batches):
-        for name, sim in robots.items():
-            totals: dict[str, float] = {}
-            restore = probe(sim, totals)
-            trackers[name].run(batch)
-            restore()
-            for key, value in totals.items():
-                stages[name].setdefault(key, []).append(value / batch * 1e6)
-    med = {n: {k: min(v) for k, v in s.items()} for n, s in stages.items()}
-    for n in med:
-        api = sum(med[n].get(k, 0.0) for k in API_CALLS)
-        known = med[n]["stepSimulation"] + api + med[n]["controller"] + med[n]["wrench estimate"]
-        med[n]["pybullet calls"] = api
-        med[n]["rest (conversions, loop, probes)"] = med[n]["whole step"] - known
-    print(f"   physics inside a controlled SimRobot run: {med['current']['stepSimulation']:.1f}")
-    print("2. per stage of a SimRobot step [us, the fastest batch]: previous  current  ratio")
-    for key in ("stepSimulation", *API_CALLS, "pybullet calls", "controller", "wrench estimate",
-                "rest (conversions, loop, probes)", "whole step"):  # fmt: skip
-        old, new = med["previous"].get(key, 0.0), med["current"].get(key, 0.0)
-        ratio = f"{old / new:5.2f}x" if new > 0.05 else "    -"
-        print(f"   {key:34s} {old:7.1f}  {new:7.1f}  {ratio}")
-
-    print("3. the whole step, no probes [real-time factor, CPU]: previous  current  speed-up")
-    for reads in (False, True):
+    overhead = probe_overhead()
+    whole: dict[bool, dict[str, float]] = {}
+    for reads in (False, True):  # the whole step first, no probes
         times: dict[str, list[float]] = {name: [] for name in robots}
         for _ in range(args.batches):
             for name in robots:
                 t0 = clock()
                 trackers[name].run(batch, reads)
-                times[name].append((clock() - t0) / batch)
-        old, new = (min(times[n]) for n in ("previous", "current"))
+                times[name].append((clock() - t0) / batch * 1e6)
+        whole[reads] = {name: min(v) for name, v in times.items()}
+    stages: dict[str, dict[str, list[float]]] = {name: {} for name in robots}
+    for _ in range(args.batches):
+        for name, sim in robots.items():
+            totals: dict[str, float] = {}
+            counts: dict[str, int] = {}
+            restore = probe(sim, totals, counts)
+            trackers[name].run(batch)
+            restore()
+            for key, value in totals.items():
+                corrected = (value - counts[key] * overhead) / batch * 1e6
+                stages[name].setdefault(key, []).append(corrected)
+    fig = {n: {k: min(v) for k, v in s.items()} for n, s in stages.items()}
+    for n in fig:
+        api = sum(fig[n].get(k, 0.0) for k in API_CALLS)
+        known = fig[n]["stepSimulation"] + api + fig[n]["controller"] + fig[n]["wrench estimate"]
+        fig[n]["pybullet calls"] = api
+        fig[n]["whole step (no probes)"] = whole[False][n]
+        fig[n]["rest (conversions, the loop)"] = whole[False][n] - known
+    print(f"   physics inside a controlled SimRobot run: {fig['current']['stepSimulation']:.1f}")
+    print("2. per stage of a SimRobot step [us, CPU, the fastest batch]: previous  current  ratio")
+    for key in ("stepSimulation", *API_CALLS, "pybullet calls", "controller", "wrench estimate",
+                "rest (conversions, the loop)", "whole step (no probes)"):  # fmt: skip
+        old, new = fig["previous"].get(key, 0.0), fig["current"].get(key, 0.0)
+        ratio = f"{old / new:5.2f}x" if new > 0.05 else "    -"
+        print(f"   {key:34s} {old:7.1f}  {new:7.1f}  {ratio}")
+    print(f"   (probe overhead subtracted: {overhead * 1e6:.2f} us per timed call)")
+
+    print("3. the whole step, no probes [real-time factor, CPU]: previous  current  speed-up")
+    for reads in (False, True):
+        old, new = whole[reads]["previous"], whole[reads]["current"]
         label = "with the node's reads (100 / 50 Hz)" if reads else "physics + controller"
-        print(f"   {label:38s} {1e-3 / old:6.2f}x  {1e-3 / new:6.2f}x  {old / new:5.2f}x"
-              f"   ({old * 1e6:.0f} -> {new * 1e6:.0f} us per step)")  # fmt: skip
+        print(f"   {label:38s} {1e3 / old:6.2f}x  {1e3 / new:6.2f}x  {old / new:5.2f}x"
+              f"   ({old:.0f} -> {new:.0f} us per step)")  # fmt: skip
     sat = {name: sim.saturated_steps for name, sim in robots.items()}
     print(f"torque-saturated steps while tracking: {sat}")
     for sim in robots.values():
