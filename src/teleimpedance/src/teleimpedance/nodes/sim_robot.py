@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 import rospy
-import tf2_ros
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, TransformStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
+from tf2_msgs.msg import TFMessage
 
 from teleimpedance.params import deep_merge, params_from_defaults
 from teleimpedance.ros.node import quiet_at_shutdown, start_node
@@ -149,7 +149,11 @@ class SimRobotNode:
             self.pub_wrench = rospy.Publisher("robot/wrench", WrenchStamped, queue_size=qs)
             self.pub_objects = rospy.Publisher("sim/objects", PoseArray, queue_size=qs)
             self.pub_task = rospy.Publisher("sim/task", TaskStatus, queue_size=qs)
-        self.tf = tf2_ros.TransformBroadcaster() if self.publish_object_tf else None
+            # What tf2_ros.TransformBroadcaster publishes, but synchronous like the others (the
+            # broadcaster's queue would add a writer thread per subscriber).
+            self.pub_tf = (
+                rospy.Publisher("/tf", TFMessage, queue_size=qs) if self.publish_object_tf else None
+            )
         rospy.Subscriber("teleop/command", ImpedanceCommand, self._on_command, queue_size=1)
         rospy.Subscriber(
             "teleop/stop", ImpedanceCommand, self._on_stop, queue_size=1, tcp_nodelay=True
@@ -251,15 +255,15 @@ class SimRobotNode:
     def _publish_objects(self, stamp: rospy.Time) -> None:
         """sim/objects, sim/task and the objects' TF."""
         sim = self.sim
-        tf = self.tf if self.tf is not None and self.tf.pub_tf.get_num_connections() else None
-        if tf is not None or self.pub_objects.get_num_connections():
+        tf = self.pub_tf is not None and self.pub_tf.get_num_connections() > 0
+        if tf or self.pub_objects.get_num_connections():
             (pp, pq), (hp, hq) = sim.object_poses()
             self._objects.header.stamp = stamp
             fill_pose(self._objects.poses[0], pp, pq)
             fill_pose(self._objects.poses[1], hp, hq)
             self.pub_objects.publish(self._objects)
 
-        if tf is not None:
+        if tf:
             out = []
             for child, (p, q) in (("peg", (pp, pq)), ("hole", (hp, hq))):
                 tr = TransformStamped()
@@ -274,7 +278,7 @@ class SimRobotNode:
                 r = tr.transform.rotation
                 r.x, r.y, r.z, r.w = (float(v) for v in q)
                 out.append(tr)
-            tf.sendTransform(out)
+            self.pub_tf.publish(TFMessage(out))
 
         if not self.pub_task.get_num_connections():
             return
