@@ -130,3 +130,21 @@ def test_a_scripted_expert_episode_equals_the_previous_one_bit_for_bit():
     assert new_demo.keys() == old_demo.keys()
     for key in old_demo:
         assert np.array_equal(new_demo[key], old_demo[key]), key
+
+
+def test_the_direct_lapack_calls_equal_numpy_linalg():
+    """The controller's solve / eigh (numpy's gufuncs, called without the wrappers) give what
+    ``np.linalg.solve`` / ``np.linalg.eigh`` give, on mass matrices and Jacobians of the robot's
+    shapes and layouts (views into pybullet's 9 x 9 and 6 x 9 arrays)."""
+    from teleimpedance.sim import controller as ctl
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = rng.normal(0.0, 0.5, (9, 9))
+        mass = (a @ a.T + 0.05 * np.eye(9))[:7, :7]
+        jac = rng.normal(0.0, 0.5, (6, 9))[:, :7]
+        x = ctl._solve(mass, jac.T)
+        assert np.array_equal(x, np.linalg.solve(mass, jac.T))
+        w, v = ctl._eigh(jac @ x)
+        w_ref, v_ref = np.linalg.eigh(jac @ x)
+        assert np.array_equal(w, w_ref) and np.array_equal(v, v_ref)

@@ -86,6 +86,22 @@ class ControllerConfig:
         return cfg
 
 
+# numpy.linalg.solve and eigh are wrappers (argument checks, an error state) around these
+# gufuncs: called directly, the task inertia's refresh costs a third less, with the same LAPACK
+# calls and results (tests/test_sim_step_equality.py); another numpy gets the public functions.
+try:
+    from numpy.linalg import _umath_linalg
+
+    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _umath_linalg.solve(a, b, signature="dd->d")
+
+    def _eigh(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return _umath_linalg.eigh_lo(a, signature="d->dd")
+
+except (ImportError, AttributeError):  # pragma: no cover
+    _solve, _eigh = np.linalg.solve, np.linalg.eigh
+
+
 # The 1 kHz loop does its quaternion algebra on plain floats (x y z w, Hamilton product, as
 # scipy's Rotation composes): a scipy Rotation costs tens of microseconds per operation there.
 Quaternion = tuple[float, float, float, float]
@@ -180,6 +196,7 @@ class CartesianImpedanceController:
         self._lambda_sqrt = np.eye(6)
         self._ns_proj = np.eye(7)
         self._damping_matrix: np.ndarray | None = None
+        self._half_damping: np.ndarray | None = None  # 0.5 * damping as an array, until it changes
         self.steps = 0  # control steps since reset (the caller refreshes M every N)
         self._unclamped = [0.0] * 7
         self._saturated = [False] * 7
@@ -267,6 +284,7 @@ class CartesianImpedanceController:
         self._damping = np.asarray(damping, dtype=float).reshape(6).tolist()
         self._gains_settled = False
         self._damping_matrix = None
+        self._half_damping = None
 
     def clamp_gains(
         self, stiffness: np.ndarray, damping: np.ndarray
@@ -366,13 +384,14 @@ class CartesianImpedanceController:
                     settled = False
             self._k_target, self._d_target = target_stiffness, target_damping
             self._gains_settled = settled
+            self._half_damping = None
             gains_changed = True
 
         if mass_matrix is not None:
-            x = np.linalg.solve(mass_matrix, jacobian.T)  # M^-1 J^T (7x6)
+            x = _solve(mass_matrix, jacobian.T)  # M^-1 J^T (7x6)
             # One eigen-decomposition of L^-1 = J M^-1 J^T gives both L and L^1/2 (eigenvalues
             # floored: near a singularity the task inertia stays bounded).
-            w, v = np.linalg.eigh(jacobian @ x)
+            w, v = _eigh(jacobian @ x)
             w = np.maximum(w, 1e-6)
             lam = (v / w) @ v.T
             self._lambda_sqrt = (v / np.sqrt(w)) @ v.T
@@ -380,7 +399,9 @@ class CartesianImpedanceController:
         if gains_changed or mass_matrix is not None or self._damping_matrix is None:
             if cfg.damping_uses_inertia:
                 # D = A diag(h) + diag(h) A with A = L^1/2, h = d / 2: kept until A or d change
-                half = 0.5 * np.array(self._damping)
+                if self._half_damping is None:
+                    self._half_damping = 0.5 * np.array(self._damping)
+                half = self._half_damping
                 self._damping_matrix = self._lambda_sqrt * half + half[:, None] * self._lambda_sqrt
             else:
                 self._damping_matrix = np.diag(self._damping)
@@ -407,25 +428,27 @@ class CartesianImpedanceController:
         ns = np.array([kn * (r - qi) - dn * v for r, qi, v in zip(qr, q, dql, strict=True)])
         jf = (jacobian.T @ force).tolist()
         nv = (self._ns_proj @ ns).tolist()
-        tau = [x + y + g for x, y, g in zip(jf, nv, tau_gc, strict=True)]
         prev = self._tau_prev
-        if prev is not None:
+        if prev is None:
+            unclamped = [x + y + g for x, y, g in zip(jf, nv, tau_gc, strict=True)]
+        else:
             # tau = prev + minimum(maximum(tau - prev, -m), m): numpy's maximum(x, y) is x
             # when x >= y, as here
             m = self._max_step
-            for i in range(7):
-                step = tau[i] - prev[i]
+            unclamped = []
+            for x, y, g, p in zip(jf, nv, tau_gc, prev, strict=True):
+                step = x + y + g - p
                 step = step if step >= -m else -m
-                step = step if step <= m else m
-                tau[i] = prev[i] + step
-        self._unclamped = tau[:]
-        limits = self._limits
-        saturated = self._saturated
-        for i in range(7):  # saturated = |tau| >= limit; tau = minimum(maximum(tau, -l), l)
-            t, lim = tau[i], limits[i]
-            saturated[i] = abs(t) >= lim
-            t = t if t >= -lim else -lim
-            tau[i] = t if t <= lim else lim
+                unclamped.append(p + (step if step <= m else m))
+        self._unclamped = unclamped
+        # saturated = |tau| >= limit; tau = minimum(maximum(tau, -limit), limit)
+        self._saturated = saturated = [
+            abs(t) >= lim for t, lim in zip(unclamped, self._limits, strict=True)
+        ]
         self.any_saturated = True in saturated
+        tau = []
+        for t, lim in zip(unclamped, self._limits, strict=True):
+            t = t if t >= -lim else -lim
+            tau.append(t if t <= lim else lim)
         self._tau_prev = tau
         return tau[:]
