@@ -16,8 +16,13 @@ figures to trust, absolute values move with the load):
    ratio; the same with the node's state
    reads at its default rates (joint_state, ee_pose and wrench at 100 Hz, object_poses and
    task_state at 50 Hz), without ROS serialisation.
+4. A seeded episode of the scripted expert in the Gymnasium environment (what
+   ``teleimpedance-generate`` runs: reach, grasp, carry, insertion, release), previous vs
+   current step, in sim seconds per CPU second; the two episodes' final joint states must be
+   equal bit for bit (the bench stops otherwise).
 
-Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 3] [--batches 20]``.
+Usage: ``./catkin_ws.sh run python bench/sim_robot_physics.py [--seconds 3] [--batches 20]
+[--episode-seed 5]`` (``--episode-seed -1`` skips part 4).
 """
 
 from __future__ import annotations
@@ -157,6 +162,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="sim seconds per measurement")
     parser.add_argument("--batches", type=int, default=20, help="interleaved batches")
+    parser.add_argument("--episode-seed", type=int, default=5, help="expert episode (-1: none)")
     args = parser.parse_args()
     steps = int(args.seconds / 0.001)
     cfg = scene.load_config()
@@ -221,6 +227,33 @@ def main() -> None:
     print(f"torque-saturated steps while tracking: {sat}")
     for sim in robots.values():
         sim.close()
+    if args.episode_seed >= 0:
+        expert_episodes(args.episode_seed)
+
+
+def expert_episodes(seed: int) -> None:
+    """Part 4: one seeded expert episode with each step implementation."""
+    from teleimpedance.envs.generate import expert_episode
+    from teleimpedance.envs.peg_in_hole import PegInHoleEnv
+
+    out = {}
+    for name, cls in (("previous", PreviousSimRobot), ("current", SimRobot)):
+        env = PegInHoleEnv(terminate_on_success=False, time_limit=40.0)
+        try:
+            env.sim.close()
+            env.sim = cls(env.sim_config, seed=None, on_event=lambda _m: None)
+            t0 = clock()
+            demo = expert_episode(env, seed)
+            cpu = clock() - t0
+            sim_s = env.sim.time
+            out[name] = (sim_s / cpu, list(env.sim.q9), list(env.sim.dq9), demo.arrays["success"])
+        finally:
+            env.close()
+    (old, *old_state), (new, *new_state) = out["previous"], out["current"]
+    if old_state[:2] != new_state[:2]:
+        raise SystemExit("the two episodes end in different joint states")
+    print(f"4. expert episode, seed {seed} (success {bool(new_state[2])}, end states equal)"
+          f" [sim s per CPU s]: previous {old:.2f}x, current {new:.2f}x: {new / old:.2f}x")  # fmt: skip
 
 
 if __name__ == "__main__":
