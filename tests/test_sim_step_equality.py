@@ -89,6 +89,55 @@ def test_sim_robot_free_space_run_equals_the_previous_one_bit_for_bit():
         assert np.array_equal(new[key], old[key]), key
 
 
+def _command_run(cls: type) -> dict[str, np.ndarray]:
+    """Accepted, clamped, rejected (NaN, outside the box, too far, bad quaternion), stale and
+    immediate commands; what set_command answered and the state after every step."""
+    sim = cls(scene.load_config(), seed=4, on_event=lambda msg: None)
+    try:
+        p0, q0 = sim.ee_pose()
+        k = np.array([700.0, 700.0, 700.0, 35.0, 35.0, 35.0])
+        d = 2 * 0.707 * np.sqrt(k)
+        far_k = np.array([5000.0, -10.0, 800.0, 400.0, 30.0, 30.0])  # clamped both ways
+        script = {
+            0: (p0 + [0.03, 0.0, -0.02], q0, k, d, False),
+            300: (p0 + [0.03, 0.02, -0.02], q0, far_k, d, False),
+            500: ([np.nan, 0.0, 0.3], q0, k, d, False),
+            520: (p0 + [0.03, 0.02, -0.02], q0, k, d, False),
+            700: ([2.0, 0.0, 0.3], q0, k, d, False),
+            720: (p0 + [0.5, 0.0, 0.0], q0, k, d, False),
+            740: (p0, [0.0, 0.0, 0.0, 0.2], k, d, False),
+            760: (p0 + [0.0, -0.03, 0.01], q0, k, d, False),
+            900: (p0 + [0.0, -0.02, 0.01], q0, k * 2, d * 2, True),
+            # 1400-1700: no command for 0.3 s: stale, the robot holds
+            1700: (p0 + [0.02, 0.0, 0.0], q0, k, d, False),
+        }
+        out: dict[str, list] = {"answer": [], "state": []}
+        for i in range(2000):
+            if i in script:
+                pos, quat, kk, dd, immediate = script[i]
+                accepted = sim.set_command(pos, quat, kk, dd, immediate)
+                out["answer"].append([i, accepted, sim.holding, sim.clamped_commands])
+            elif i < 1400 and i % 10 == 0 and i > 900:
+                sim.set_command(p0 + [0.0, -0.02, 0.01], q0, k * 2, d * 2)
+            sim.step(1)
+            out["state"].append([*sim.q9, *sim.dq9, *sim.tau, *sim.wrench, sim.holding])
+        out["events"] = np.array(sim.events)
+        return {key: np.asarray(v) for key, v in out.items()}
+    finally:
+        sim.close()
+
+
+def test_rejected_clamped_stale_and_immediate_commands_equal_the_previous_ones():
+    new = _command_run(SimRobot)
+    old = _command_run(PreviousSimRobot)
+    answers = {int(i): bool(a) for i, a, _, _ in old["answer"]}
+    assert [answers[i] for i in (500, 700, 720, 740)] == [False] * 4  # the rejections
+    assert answers[300] and old["answer"][-1][3] >= 1  # the clamped command counted
+    assert len(old["events"]) >= 4  # hold episodes reported (rejections and the stale one)
+    for key in old:
+        assert np.array_equal(new[key], old[key]), key
+
+
 def _record_physics(sim) -> Callable[[], np.ndarray]:
     """Log the state after every physics step of ``sim`` (reads only: they change nothing)."""
     rows: list[list[float]] = []

@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import itertools
 import logging
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -286,31 +287,28 @@ class SimRobot:
         except (TypeError, ValueError):
             self._enter_hold("malformed command rejected")
             return False
-        if not (
-            np.all(np.isfinite(p))
-            and np.all(np.isfinite(qt))
-            and np.all(np.isfinite(k))
-            and np.all(np.isfinite(d))
-        ):
+        if not np.isfinite(np.concatenate((p, qt, k, d))).all():
             self._enter_hold("command with NaN/inf rejected")
             return False
-        norm = float(np.linalg.norm(qt))
+        # sqrt(x . x) is what np.linalg.norm computes for a vector, without its wrapper
+        norm = math.sqrt(qt.dot(qt))
         if norm < 0.5 or norm > 1.5:
             self._enter_hold(f"command with a non-unit quaternion (norm {norm:.3f}) rejected")
             return False
-        if np.any(p < self.cfg.workspace_min) or np.any(p > self.cfg.workspace_max):
+        if (p < self.cfg.workspace_min).any() or (p > self.cfg.workspace_max).any():
             self._enter_hold(
                 f"command position {np.round(p, 3).tolist()} outside the workspace box rejected"
             )
             return False
-        distance = float(np.linalg.norm(p - self.position))
+        offset = p - self.position
+        distance = math.sqrt(offset.dot(offset))
         if distance > self.cfg.max_target_distance:
             self._enter_hold(
                 f"command {distance:.3f} m away from the hand (> {self.cfg.max_target_distance} m)"
                 " rejected"
             )
             return False
-        self.target_position = p
+        self.target_position = p.copy()  # the controller reads it at every step: own it
         self.target_quaternion = tuple((qt / norm).tolist())
         self.stiffness, self.damping = self.ctrl.clamp_gains(k, d)
         if immediate:
@@ -617,7 +615,7 @@ def _clamp_report(k: np.ndarray, d: np.ndarray, k_used: np.ndarray, d_used: np.n
     """What clamping changed in a command's gains ("" when nothing)."""
     parts = []
     for name, asked, used in (("stiffness", k, k_used), ("damping", d, d_used)):
-        if not np.array_equal(asked, used):
+        if asked.tolist() != used.tolist():
             parts.append(
                 f"{name} {np.round(asked, 1).tolist()} clamped to {np.round(used, 1).tolist()}"
             )
