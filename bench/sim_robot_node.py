@@ -8,7 +8,7 @@ Starts its own roscore on a free port, then the node once per setting of (``~pub
 advanced per wall second from ``/clock`` (the real-time factor with publishing) and the
 received ``joint_states`` rate in wall time. This process subscribes to every topic the node
 publishes (``/clock``, ``joint_states``, ``robot/ee_pose``, ``robot/wrench``, ``sim/objects``,
-``sim/task``, ``/tf``: as the recorder of a session does), or with ``--topics clock`` to
+``sim/task``, ``/tf``: as the demo recorder does), or with ``--topics clock`` to
 ``/clock`` and ``joint_states`` only (the node builds no message for a topic without
 subscribers). The node's ``~profile_period`` reports its loop's wall time per stage (inputs,
 SimRobot step, /clock, state topics, object topics, pacing, the rest), printed per setting.
