@@ -32,6 +32,7 @@ ROOT = workspace_root()
 TICK = os.sysconf("SC_CLK_TCK")
 CAMERA_TOPICS = ("/robot/static_camera/image_raw", "/robot/wrist_camera/image_raw")
 POSE_TOPIC = "/interface/pose"
+SCREEN_TOPIC = "/feedback/image"
 
 
 def cpu_model() -> str:
@@ -104,7 +105,9 @@ class RateCounter:
             return dict(self.counts)
 
 
-def run_session(seconds: float, seed: int, hog: bool, renderer: str, log_dir: Path) -> None:
+def run_session(
+    seconds: float, seed: int, hog: bool, renderer: str, watch_screen: bool, log_dir: Path
+) -> None:
     """One session: start it, wait for the expert to move, sample ``seconds`` of wall time (with
     a one-core busy loop beside it when ``hog``), print the figures, stop it."""
     launch = start_scripted_session(
@@ -128,7 +131,8 @@ def run_session(seconds: float, seed: int, hog: bool, renderer: str, log_dir: Pa
         rospy.init_node("e2e_session_bench", anonymous=True, disable_signals=True)
         phase = {"v": ""}
         rospy.Subscriber("/operator/phase", String, lambda m: phase.__setitem__("v", m.data))
-        counter = RateCounter((*CAMERA_TOPICS, POSE_TOPIC))
+        topics = (*CAMERA_TOPICS, POSE_TOPIC, *((SCREEN_TOPIC,) if watch_screen else ()))
+        counter = RateCounter(topics)
         w0 = time.monotonic()
         while phase["v"] in ("", "wait") and time.monotonic() - w0 < 90:
             time.sleep(0.1)
@@ -153,7 +157,7 @@ def run_session(seconds: float, seed: int, hog: bool, renderer: str, log_dir: Pa
         print(f"sim real-time factor: {sim / wall:.2f}x over {wall:.0f} s wall")
         print(f"machine load average {load0:.1f} -> {os.getloadavg()[0]:.1f}")
         print(f"operator phase at the end: {phase['v']}; cameras' renderer: {renderer}")
-        for topic in (*CAMERA_TOPICS, POSE_TOPIC):
+        for topic in topics:
             frames = n1[topic] - n0[topic]
             per_sim = frames / sim if sim > 0 else float("nan")
             print(f"  {topic:34s} {frames / wall:5.1f} Hz wall, {per_sim:5.1f} Hz sim time")
@@ -189,11 +193,24 @@ def main() -> int:
         choices=["config", "raster", "tiny", "egl"],
         help="the simulated cameras' renderer (config: config/sim_cameras.yaml's)",
     )
+    parser.add_argument(
+        "--no-screen-viewer",
+        action="store_true",
+        help="do not subscribe to the operator's screen (by default the bench receives it, as the "
+        "operator's image view would)",
+    )
     args = parser.parse_args()
     log_dir = ROOT / "build" / "e2e_session"
     log_dir.mkdir(parents=True, exist_ok=True)
     if args.hog != "both":
-        run_session(args.seconds, args.seed, args.hog == "only", args.camera_renderer, log_dir)
+        run_session(
+            args.seconds,
+            args.seed,
+            args.hog == "only",
+            args.camera_renderer,
+            not args.no_screen_viewer,
+            log_dir,
+        )
         return 0
     for hog in ("none", "only"):
         argv = [*sys.argv[1:], "--hog", hog]

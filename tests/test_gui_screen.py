@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from teleimpedance.gui import Layout, ScreenInfo, compose
 from teleimpedance.gui.screen import GREEN, RED, TRANS
@@ -49,3 +50,28 @@ def test_state_badges_change_colour():
     off = compose(None, None, ScreenInfo(teleop_enabled=False))
     y = 240 + 8 + 11
     assert tuple(on[y, 12]) == GREEN and tuple(off[y, 12]) == RED
+
+
+def test_the_frame_pacer_keeps_a_jittery_camera_rate_and_caps_a_faster_one():
+    """A 30 Hz camera whose frames come up to 5 ms early or late gives a 30 Hz screen (the old
+    "a period since the last screen" test gave 18 Hz); a 60 Hz camera gives 30 Hz; after time
+    goes back (a replayed bag) the next frame is drawn at once."""
+    from teleimpedance.gui.pacing import FramePacer
+
+    rng = np.random.default_rng(1)
+    arrivals = np.arange(300) / 30.0 + rng.uniform(-0.005, 0.005, 300)
+    pacer = FramePacer(30.0)
+    assert sum(pacer.due(float(t)) for t in arrivals) == 300
+    last, old = -1e9, 0
+    for t in arrivals:  # what the node did before, for contrast
+        if t - last >= 1 / 30.0:
+            old, last = old + 1, t
+    assert old < 250
+    pacer = FramePacer(30.0)
+    fast = np.arange(600) / 60.0 + rng.uniform(-0.002, 0.002, 600)
+    assert abs(sum(pacer.due(float(t)) for t in fast) - 300) <= 2
+    pacer = FramePacer(30.0)
+    assert pacer.due(10.0) and not pacer.due(10.01)
+    assert pacer.due(2.0)  # time went back
+    with pytest.raises(ValueError, match="max_rate"):
+        FramePacer(0.0)

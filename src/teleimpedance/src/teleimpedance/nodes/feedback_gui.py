@@ -14,6 +14,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from teleimpedance.gui import Layout, ScreenInfo, compose
+from teleimpedance.gui.pacing import FramePacer
 from teleimpedance.params import params_from_defaults
 from teleimpedance.ros.node import periodic, start_node
 from teleimpedance.ros.params import private_params
@@ -117,7 +118,7 @@ class FeedbackGuiNode:
             raise ValueError(f"{ns}: view and panel sizes must be >= 64 px")
         if not (p["max_rate"] > 0 and p["idle_rate"] > 0):
             raise ValueError(f"{ns}max_rate and {ns}idle_rate must be > 0 Hz")
-        self.min_period = 1.0 / p["max_rate"]
+        self.pacer = FramePacer(p["max_rate"])
         idle_period = 1.0 / p["idle_rate"]
         self.force_max = p["force_max"]
         try:
@@ -138,7 +139,6 @@ class FeedbackGuiNode:
         self.static: np.ndarray | None = None
         self.wrist: np.ndarray | None = None
         self.info: dict[str, Any] = {}
-        self.last_draw = -1e9
         self.last_image_time = -1e9
         self.screens = 0
         self.pub = rospy.Publisher("feedback/image", Image, queue_size=1)
@@ -208,7 +208,7 @@ class FeedbackGuiNode:
             self.static = img
         now = rospy.get_time()
         self.last_image_time = now
-        if now - self.last_draw >= self.min_period or now < self.last_draw:
+        if self.pacer.due(now):
             self.draw(msg.header.stamp)
 
     def on_idle(self, _event: Any) -> None:
@@ -226,7 +226,6 @@ class FeedbackGuiNode:
             **self.info,
         )
         screen = compose(static, wrist, info, self.layout)
-        self.last_draw = rospy.get_time()
         self.pub.publish(bgr_to_image(screen, stamp, "feedback"))
         self.screens += 1
 
