@@ -75,3 +75,40 @@ def test_the_frame_pacer_keeps_a_jittery_camera_rate_and_caps_a_faster_one():
     assert pacer.due(2.0)  # time went back
     with pytest.raises(ValueError, match="max_rate"):
         FramePacer(0.0)
+
+
+def test_the_screen_drawn_in_place_equals_the_previous_composition():
+    """The screen is drawn in place now (no image per region); pixel for pixel it is what the
+    previous composition (tests/gui_previous) drew, over seeded states, missing inputs,
+    flipped-channel views and views that need scaling."""
+    from gui_previous import screen as previous
+
+    rng = np.random.default_rng(7)
+    shapes = [(240, 320), (240, 320), (480, 640), (120, 200), None]
+    for k in range(40):
+        views = []
+        for _ in range(2):
+            shape = shapes[rng.integers(len(shapes))]
+            if shape is None:
+                views.append(None)
+                continue
+            img = rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
+            views.append(img[:, :, ::-1] if k % 2 else img)
+        full = k % 3 != 0
+        info = ScreenInfo(
+            stiffness=tuple(rng.uniform(0, 1300, 3)) + tuple(rng.uniform(0, 70, 3)) if full else None,
+            force=tuple(rng.uniform(-40, 40, 3)) if full else None,
+            teleop_enabled=bool(rng.integers(2)) if full else None,
+            holding=bool(rng.integers(2)),
+            reason="tracking lost" if k % 4 == 0 else "",
+            tracking_valid=bool(rng.integers(2)) if full else None,
+            recording=bool(rng.integers(2)) if k % 5 else None,
+            gripper_closed=bool(rng.integers(2)),
+            scaling=float(rng.uniform(0.2, 2.0)) if full else None,
+            phase="insert depth 12 mm" if k % 2 else "",
+            time=float(rng.uniform(0, 100)) if k % 3 else None,
+        )
+        layout = Layout() if k % 7 else Layout(view_width=200, view_height=150, panel_width=300)
+        now = compose(views[0], views[1], info, layout)
+        before = previous.compose(views[0], views[1], info, previous.Layout(**vars(layout)))
+        assert now.shape == before.shape and np.array_equal(now, before), k

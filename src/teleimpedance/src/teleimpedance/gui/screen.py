@@ -76,21 +76,27 @@ class ScreenInfo:
     time: float | None = None
 
 
-def _fit(image: np.ndarray | None, width: int, height: int, label: str) -> np.ndarray:
-    out = np.full((height, width, 3), 20, dtype=np.uint8)
+def _fit(image: np.ndarray | None, out: np.ndarray, label: str) -> None:
+    """Draw a camera view into ``out`` (H, W, 3), a region of the screen: the image scaled to
+    fit and centred (copied as is when it has the region's size), its label and a frame."""
+    height, width = out.shape[:2]
     if image is not None and image.ndim == 3 and image.shape[2] == 3 and image.size > 0:
         h, w = image.shape[:2]
-        s = min(width / w, height / h)
-        nw, nh = max(1, round(w * s)), max(1, round(h * s))
-        small = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
-        y0, x0 = (height - nh) // 2, (width - nw) // 2
-        out[y0 : y0 + nh, x0 : x0 + nw] = small
+        if (h, w) == (height, width):
+            out[...] = image  # the usual case: a view of the size of the region
+        else:
+            out[...] = 20
+            s = min(width / w, height / h)
+            nw, nh = max(1, round(w * s)), max(1, round(h * s))
+            small = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA)
+            y0, x0 = (height - nh) // 2, (width - nw) // 2
+            out[y0 : y0 + nh, x0 : x0 + nw] = small
     else:
+        out[...] = 20
         _text(out, "no signal", (width // 2 - 45, height // 2), GREY, 0.6)
     cv2.rectangle(out, (0, 0), (width - 1, height - 1), (80, 80, 80), 1)
     cv2.rectangle(out, (0, 0), (8 + 9 * len(label), 20), (0, 0, 0), -1)
     _text(out, label, (4, 15), WHITE, 0.45)
-    return out
 
 
 def _text(img: np.ndarray, s: str, org: tuple[int, int], color, scale: float = 0.45) -> None:
@@ -111,8 +117,10 @@ def _frac(k: float, lo: float, hi: float) -> float:
     return (k - lo) / (hi - lo) if hi > lo else 1.0
 
 
-def _panel(info: ScreenInfo, width: int, height: int) -> np.ndarray:
-    img = np.full((height, width, 3), BG, dtype=np.uint8)
+def _panel(info: ScreenInfo, img: np.ndarray) -> None:
+    """Draw the stiffness and force panel into ``img`` (H, W, 3), a region of the screen."""
+    width = img.shape[1]
+    img[...] = BG
     x, bw, bh = 34, width - 110, 14
     lo, hi = info.k_translational
     _text(img, f"translational stiffness [N/m] {lo:.0f}..{hi:.0f}", (8, 18), TRANS, 0.42)
@@ -153,7 +161,6 @@ def _panel(info: ScreenInfo, width: int, height: int) -> np.ndarray:
         _text(img, f"Fx {fx:+6.1f}  Fy {fy:+6.1f}  Fz {fz:+6.1f}", (x, 230), WHITE, 0.4)
     else:
         _bar(img, x, 198, bw, bh, None, GREY, "|F|", "-")
-    return img
 
 
 def _badge(img, x: int, y: int, label: str, state: bool | None, on: str, off: str) -> int:
@@ -186,11 +193,13 @@ def compose(
     """
     lay = layout or Layout()
     width, height = lay.size
-    screen = np.full((height, width, 3), BG, dtype=np.uint8)
     vw, vh = lay.view_width, lay.view_height
-    screen[:vh, :vw] = _fit(static_view, vw, vh, "static camera")
-    screen[:vh, vw : 2 * vw] = _fit(wrist_view, vw, vh, "wrist camera")
-    screen[:vh, 2 * vw :] = _panel(info, lay.panel_width, vh)
+    # Drawn in place, region by region (a screen per camera frame: no intermediate images).
+    screen = np.empty((height, width, 3), dtype=np.uint8)
+    screen[vh:] = BG
+    _fit(static_view, screen[:vh, :vw], "static camera")
+    _fit(wrist_view, screen[:vh, vw : 2 * vw], "wrist camera")
+    _panel(info, screen[:vh, 2 * vw :])
     y = vh + 8
     x = _badge(screen, 8, y, "teleop", info.teleop_enabled, "ON", "OFF")
     x = _badge(screen, x, y, "tracking", info.tracking_valid, "OK", "LOST")

@@ -6,6 +6,7 @@ import json
 import threading
 from typing import Any
 
+import cv2
 import numpy as np
 import rospy
 import rostopic
@@ -41,12 +42,13 @@ def image_to_bgr(msg: Any) -> np.ndarray | None:
     data = np.frombuffer(msg.data, dtype=np.uint8)
     if h == 0 or w == 0 or data.size < h * step:
         return None
+    # Contiguous BGR (one SIMD pass for a conversion): the screen copies it as it is.
     if msg.encoding in ("rgb8", "bgr8"):
         img = data[: h * step].reshape(h, step)[:, : w * 3].reshape(h, w, 3)
-        return img[:, :, ::-1] if msg.encoding == "rgb8" else img
+        return cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if msg.encoding == "rgb8" else img
     if msg.encoding == "mono8":
         g = data[: h * step].reshape(h, step)[:, :w]
-        return np.repeat(g[:, :, None], 3, axis=2)
+        return cv2.cvtColor(np.ascontiguousarray(g), cv2.COLOR_GRAY2BGR)
     return None
 
 
