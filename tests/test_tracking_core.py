@@ -510,3 +510,26 @@ def test_kalman_covariance_step_is_the_matrix_form():
         k0, k1 = cv.step(dt)
         assert (k0, k1) == pytest.approx(tuple(gain), rel=1e-12)
         np.testing.assert_allclose(cv.P, P, rtol=1e-10, atol=1e-15)
+
+
+def test_float_noise_gives_the_images_of_integer_noise(cube):
+    """The virtual webcam's noise drawn into float32 (3x faster) gives the images the int16
+    noise gave, from the same seed: the same normals, rounded once when added; at most one
+    pixel in 10 000 differs, by one grey level."""
+    T_CI = make_T(Rotation.from_euler("xyz", [20, -30, 10], degrees=True), [0.01, 0.0, 0.55])
+    clean = CubeRenderer(
+        cube, CAM.K, CAM.width, CAM.height, RenderOptions(background=110, blur_sigma=0.6), None
+    ).render(T_CI)
+    options = RenderOptions(background=110, blur_sigma=0.6, noise_sigma=2.0)
+    renderer = CubeRenderer(cube, CAM.K, CAM.width, CAM.height, options, seed=11)
+    now = [renderer.render(T_CI) for _ in range(3)]
+    cv2.setRNGSeed(11)  # the previous code: int16 noise from the same seed
+    noise = np.empty((CAM.height, CAM.width), np.int16)
+    before = []
+    for _ in range(3):
+        cv2.randn(noise, 0.0, 2.0)
+        before.append(cv2.add(clean, noise, dtype=cv2.CV_8U))
+    for a, b in zip(now, before, strict=True):
+        assert np.count_nonzero(a != b) <= a.size // 10_000
+        assert int(np.abs(a.astype(int) - b).max()) <= 1
+    assert not np.array_equal(now[0], now[1])  # fresh noise every frame

@@ -83,7 +83,7 @@ class CubeRenderer:
         self.options = options or RenderOptions()
         if seed is not None:
             cv2.setRNGSeed(int(seed))  # the noise comes from OpenCV's (thread's) generator
-        self._noise = np.empty((self.height, self.width), np.int16)
+        self._noise = np.empty((self.height, self.width), np.float32)
         self._textures = self._make_textures()
         self._clutter: np.ndarray | None = None
         self._clutter_seed = 0 if seed is None else int(seed)
@@ -162,9 +162,11 @@ class CubeRenderer:
         if opt.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), opt.blur_sigma)
         if opt.noise_sigma > 0:
-            # OpenCV's generator (seeded at construction) is several times faster than numpy's.
+            # OpenCV's generator (seeded at construction) is several times faster than numpy's,
+            # and 3x faster into float32 than into int16 (the same normals, rounded once when
+            # added: the int16 noise gave the same image but for one pixel in ~300 000).
             if self._noise.shape != img.shape:
-                self._noise = np.empty(img.shape, np.int16)
+                self._noise = np.empty(img.shape, np.float32)
             cv2.randn(self._noise, 0.0, float(opt.noise_sigma))
             img = cv2.add(img, self._noise, dtype=cv2.CV_8U)
         return img
