@@ -1,8 +1,9 @@
 """The whole scripted session (all nodes of sim.launch, both sim cameras at their default rate):
 the simulation's real-time factor (sim seconds per wall second, from /clock), the CPU share of
 every node (from /proc/<pid>/stat), the whole machine's idle share (from /proc/stat) and the rates
-the cameras and the tracker achieved, sampled while the expert plays the demonstration; run twice,
-on its own and with a one-core busy loop beside it.
+the cameras, the tracker and the operator's screen achieved, sampled while the expert plays the
+demonstration (from its first move until it is done); run twice, on its own and with a one-core
+busy loop beside it.
 
     ./catkin_ws.sh run python bench/e2e_session.py [--seconds 40] [--seed 0] [--hog both|none|only]
         [--camera-renderer config|raster|tiny|egl]
@@ -146,7 +147,9 @@ def run_session(
         busy0 = machine_times()
         n0 = counter.snapshot()
         s0, w0 = rospy.get_time(), time.monotonic()
-        time.sleep(seconds)
+        # The demonstration itself: until the expert is done (or ``seconds`` have passed).
+        while time.monotonic() - w0 < seconds and phase["v"] != "done":
+            time.sleep(0.05)
         s1, w1 = rospy.get_time(), time.monotonic()
         n1 = counter.snapshot()
         cpu1 = {n: cpu_seconds(p) for n, p in pids.items() if Path(f"/proc/{p}").exists()}
@@ -179,7 +182,12 @@ def run_session(
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=40.0, help="wall seconds to sample")
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=40.0,
+        help="wall seconds to sample at most (sampling also ends when the expert is done)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--hog",
