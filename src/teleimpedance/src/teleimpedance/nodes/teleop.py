@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -111,9 +112,13 @@ class TeleopNode:
         self.last_state: InterfaceInput | None = None
 
         self.pub_cmd = rospy.Publisher("teleop/command", ImpedanceCommand, queue_size=10)
-        self.pub_stop = rospy.Publisher(
-            "teleop/stop", ImpedanceCommand, queue_size=2, tcp_nodelay=True
-        )
+        # Synchronous (no queue): the stop is written to the socket in the thread that decided
+        # it, not handed to a writer thread that may wait for the GIL while the robot moves on.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # rospy warns about queue_size=None
+            self.pub_stop = rospy.Publisher(
+                "teleop/stop", ImpedanceCommand, queue_size=None, tcp_nodelay=True
+            )
         self.pub_grip = rospy.Publisher("teleop/gripper", GripperCommand, queue_size=2, latch=True)
         self.pub_haptic = rospy.Publisher("interface/haptic", Float32, queue_size=2)
         self.pub_status = rospy.Publisher("teleop/status", String, queue_size=2, latch=True)
