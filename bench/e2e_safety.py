@@ -126,7 +126,10 @@ def hold_figures(probe: Probe, t_cut: float, t_hold: float, t_end: float) -> dic
     if len(cmds) < 1:
         cmds = probe.window(probe.cmd, t_hold, max(t_end, t_hold + 0.2))
     ee_cut = probe.last_before(probe.ee, t_cut)
+    # The hand's speed when teleop held: over the 30 ms before it.
+    speed = float(np.linalg.norm(ee_hold - probe.at(probe.ee, t_hold - 0.03)) / 0.03)
     return {
+        "speed_at_hold": speed,
         "detection_delay": float(t_hold - t_cut),
         "ee_travel_cut_to_hold": float(np.linalg.norm(ee_hold - ee_cut)),
         "ee_travel_after_hold": float(np.max(np.linalg.norm(after - ee_hold, axis=1))),

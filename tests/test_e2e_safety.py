@@ -38,12 +38,11 @@ def test_cutting_the_tracker_or_the_device_holds_the_robot(tmp_path):
         if not math.isnan(fig["drift_while_holding"]):
             assert fig["drift_while_holding"] < 0.005, fig
         # It stops from the expert's speed within the 5 mm (teleop/stop and the brake
-        # gains; measured 0.3-0.8 mm, 3-11 mm before them): no running on, no jump. The device
-        # is cut while the robot carries the peg at 0.20 m/s (on a 2-core AMD EPYC): it stopped
-        # in 4.2-5.9 mm over ten runs, with the code of before and after the session speed-ups
-        # alike (the unloaded braking floor at 0.19 m/s is 2.7 mm: docs/teleop.md), hence 7 mm
-        # for that cut.
-        limit = 0.005 if cut == "tracker_cut" else 0.007
+        # gains; measured 0.3-0.8 mm, 3-11 mm before them): no running on, no jump. Faster than
+        # that, within what it covers in 35 ms at its speed (franka's torque-rate limit ramps the
+        # brake over ~30 ms): the device is cut while the arm carries the peg at 0.19-0.22 m/s,
+        # and it stopped in 4.4-6.1 mm (docs/teleop.md); the tracker cut, at 0.10 m/s, 1.7-2.0.
+        limit = max(0.005, 0.035 * fig["speed_at_hold"])
         assert fig["ee_travel_after_hold"] < limit, fig
     # The camera back: teleop resumes from the held pose without a jump (1 mm).
     assert r["resume"]["resumed"]
