@@ -20,12 +20,13 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
-import platform
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
+
+from machine import cpu_model
 
 from teleimpedance.demo import start_scripted_session, wait_master, workspace_root
 
@@ -34,17 +35,6 @@ TICK = os.sysconf("SC_CLK_TCK")
 CAMERA_TOPICS = ("/robot/static_camera/image_raw", "/robot/wrist_camera/image_raw")
 POSE_TOPIC = "/interface/pose"
 SCREEN_TOPIC = "/feedback/image"
-
-
-def cpu_model() -> str:
-    """The CPU's model name (from /proc/cpuinfo)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def busy_loop() -> None:

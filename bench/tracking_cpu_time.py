@@ -16,27 +16,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 import cv2
 import numpy as np
 import tracking_cases as tc
+from machine import cpu_model
 
 from teleimpedance.tracking.cube import build_cube
 from teleimpedance.tracking.render import CameraEffects, WebcamRenderer, random_view_poses
 from teleimpedance.tracking.tracker import CubeTracker, TrackerConfig
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def time_frames(
@@ -68,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     cube = build_cube()
-    print(f"{_cpu_model()}; load average at start {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
+    print(f"{cpu_model()}; load average at start {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
     worst = 0.0
     for width, fx in ((640, 600.0), (320, 300.0)):
         K = tc.camera(width, fx)

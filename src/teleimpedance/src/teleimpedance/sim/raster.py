@@ -324,9 +324,12 @@ class RasterScene:
                 links, slots = self._links.setdefault(body, ([], []))
                 links.append(link)
                 slots.append(k)
-        # A base's pose comes back as its inertial frame; its visuals hang from its link frame.
-        self._base_inertial = {
-            body: pybullet.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+        # A base's pose comes back as its inertial frame; its visuals hang from its link frame:
+        # the inverse of the inertial frame's local pose, once.
+        self._base_from_inertial = {
+            body: pybullet.invertTransform(
+                *pybullet.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+            )
             for body, _ in self._bases
         }
         light = np.asarray(light_direction, dtype=np.float64)
@@ -359,8 +362,7 @@ class RasterScene:
         c = self.client
         for body, k in self._bases:
             p, q = pybullet.getBasePositionAndOrientation(body, physicsClientId=c)
-            ip, iq = self._base_inertial[body]
-            inv_p, inv_q = pybullet.invertTransform(ip, iq)
+            inv_p, inv_q = self._base_from_inertial[body]
             pos[k], quat[k] = pybullet.multiplyTransforms(p, q, inv_p, inv_q)
         for body, (links, slots) in self._links.items():
             states = pybullet.getLinkStates(
